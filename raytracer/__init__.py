@@ -1,0 +1,37 @@
+"""raytracer: a reference Whitted ray tracer in pure Python, vectorised with NumPy.
+
+The public surface:
+
+* :func:`load_scene` / :func:`parse_scene`: ``.scd`` files to a scene model;
+* :func:`flatten`: the scene model to world arrays;
+* :func:`render` and :func:`render_terms`: images, and their per-term parts;
+* :func:`cast_rays`: nearest hits of any rays against a scene;
+* :mod:`raytracer.shading`: the Phong terms as array functions, the ones the
+  renderer itself calls.
+"""
+
+from raytracer import shading
+from raytracer.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.intersect import Geometry, RayHits, cast_rays
+from raytracer.render import render, render_full, render_terms
+from raytracer.scene import load_scene, parse_scene
+from raytracer.world import World, flatten
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Geometry",
+    "RayHits",
+    "RenderWarning",
+    "SceneError",
+    "SceneWarning",
+    "World",
+    "cast_rays",
+    "flatten",
+    "load_scene",
+    "parse_scene",
+    "render",
+    "render_full",
+    "render_terms",
+    "shading",
+]

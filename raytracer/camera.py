@@ -1,0 +1,127 @@
+"""Camera rays through the four-corner viewport (SPEC.md section 2).
+
+Pixel ``(x, y)`` of a ``W x H`` image, with ``k x k`` samples, has sample
+``(i, j)`` at
+
+    u = (x + (i + 0.5) / k) / W,    v = 1 - (y + (j + 0.5) / k) / H
+
+on the viewport ``P(u, v) = (1-u)[(1-v) LL + v UL] + u[(1-v) LR + v UR]``; its
+ray leaves the eye towards P. With jitter, ``0.5`` becomes a uniform random
+number per sample.
+
+A tile's samples are laid out as a sub-pixel image of ``(h k) x (w k)``; the
+*sample index* of a ray is its flat position in that image, which is what the
+film reduces (:mod:`raytracer.film`). Rays are generated in blocks of
+``BLOCK x BLOCK`` sub-pixels rather than row by row, so that consecutive rays
+are neighbours on screen: the BVH traverses runs of consecutive rays as packets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import vecmath
+from raytracer.world import CameraRig
+
+BLOCK = 8
+
+
+@dataclass(frozen=True)
+class Tile:
+    """A rectangle of pixels: columns ``x0 .. x0 + width``, rows ``y0 .. y0 + height``."""
+
+    x0: int
+    y0: int
+    width: int
+    height: int
+
+    @property
+    def pixels(self) -> int:
+        """Number of pixels."""
+        return self.width * self.height
+
+
+def block_order(rows: int, cols: int, block: int = BLOCK) -> NDArray:
+    """Flat indices of a ``rows x cols`` grid, block by block, each block row-major.
+
+    Examples
+    --------
+    >>> block_order(2, 4, block=2).tolist()
+    [0, 1, 4, 5, 2, 3, 6, 7]
+    """
+    y, x = np.divmod(np.arange(rows * cols), cols)
+    return np.lexsort((x, y, x // block, y // block))
+
+
+def camera_rays(
+    rig: CameraRig,
+    tile: Tile,
+    image_size: tuple[int, int],
+    k: int,
+    *,
+    dtype=np.float64,
+    rng: np.random.Generator | None = None,
+) -> tuple[NDArray, NDArray, NDArray]:
+    """The primary rays of every sample of every pixel of a tile.
+
+    Parameters
+    ----------
+    rig : CameraRig
+        Eye and viewport corners.
+    tile : Tile
+        Which pixels.
+    image_size : (int, int)
+        ``(W, H)`` of the whole image.
+    k : int
+        Samples per pixel edge (``k * k`` per pixel).
+    dtype : numpy dtype
+        Of the returned arrays.
+    rng : numpy.random.Generator or None
+        Jitter the samples inside their grid cells with it; None for the regular
+        grid of SPEC.md.
+
+    Returns
+    -------
+    origin : (3, 1) float
+        The eye, shared by every ray.
+    direction : (3, N) float
+        Unit directions, ``N = tile.pixels * k * k``; zero where the viewport
+        point coincides with the eye.
+    sample : (N,) intp
+        Each ray's flat index in the tile's ``(height k) x (width k)`` sub-pixels.
+
+    Examples
+    --------
+    >>> from raytracer.world import CameraRig
+    >>> rig = CameraRig(np.zeros(3), *(np.array(c, float) for c in
+    ...     [(-1, -1, -1), (1, -1, -1), (-1, 1, -1), (1, 1, -1)]))
+    >>> o, d, s = camera_rays(rig, Tile(0, 0, 1, 1), (1, 1), 1)
+    >>> d.ravel().tolist(), s.tolist()
+    ([0.0, 0.0, -1.0], [0])
+    """
+    width, height = image_size
+    sub_rows, sub_cols = tile.height * k, tile.width * k
+    sample = block_order(sub_rows, sub_cols)
+    row, col = np.divmod(sample, sub_cols)
+    y, j = np.divmod(row, k)
+    x, i = np.divmod(col, k)
+    if rng is None:
+        du = dv = 0.5
+    else:
+        du, dv = rng.random(len(sample)), rng.random(len(sample))
+    u = (tile.x0 + x + (i + du) / k) / width
+    v = 1.0 - (tile.y0 + y + (j + dv) / k) / height
+
+    def corner(c: NDArray) -> NDArray:
+        return np.asarray(c, dtype=np.float64)[:, None]
+
+    # Bilinear in the four corners, in float64 whatever the render precision.
+    point = (1 - u) * ((1 - v) * corner(rig.lower_left) + v * corner(rig.upper_left)) + u * (
+        (1 - v) * corner(rig.lower_right) + v * corner(rig.upper_right)
+    )
+    eye = corner(rig.eye)
+    direction, _ = vecmath.safe_normalize(point - eye)
+    return eye.astype(dtype), direction.astype(dtype), sample

@@ -1,0 +1,316 @@
+"""The wavefront loop: a tile's camera rays, bounce by bounce, as array passes.
+
+No recursion and no loop over rays. The live rays of a tile are held as arrays;
+each bounce is the same sequence of passes over all of them:
+
+    intersect_closest -> compact to the hits -> surface (points, normals, bands)
+    -> shade (ambient; per light: shadow rays via intersect_any, Phong terms)
+    -> accumulate into the samples -> spawn mirror rays for hits with mr > 0
+
+and the loop stops at the depth limit or when no ray is left. The colour a hit
+adds is ``throughput x local colour``, where ``throughput`` is the product of the
+``mr`` of the mirrors the ray came through (SPEC.md: a bounce adds ``mr`` times
+the bounce ray's colour, untinted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import film, lights, shading, vecmath
+from raytracer.camera import Tile, camera_rays
+from raytracer.intersect import Geometry, Hits
+from raytracer.plan import Plan
+from raytracer.stats import Stats
+from raytracer.world import World
+
+_FLOAT64 = np.dtype(np.float64)
+
+# Per-term images, in the order they add up to the beauty image.
+TERMS = ("ambient", "diffuse", "specular", "reflection")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What to render, apart from the scene.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size in pixels.
+    samples : int
+        Samples per pixel edge, k: a k x k grid in every pixel (``spp = k * k``).
+    depth : int
+        Most mirror bounces a camera ray may take (0: none).
+    dtype : numpy dtype
+        Precision of the geometry and the rays.
+    jitter : bool
+        Jitter samples inside their grid cells (default: the regular grid).
+    seed : int
+        Seed of the jitter.
+    """
+
+    width: int = 512
+    height: int = 512
+    samples: int = 2
+    depth: int = 3
+    dtype: np.dtype = _FLOAT64
+    jitter: bool = False
+    seed: int = 0
+
+    @property
+    def spp(self) -> int:
+        """Samples per pixel."""
+        return self.samples * self.samples
+
+
+@dataclass
+class _Rays:
+    """The live rays of a tile, component-major.
+
+    origin : (3, N) or (3, 1) -- where each ray starts (shared for camera rays)
+    direction : (3, N)          -- unit direction
+    t_min : (N,) or float       -- hits nearer than this are the surface it left
+    throughput : (N,)           -- product of the mirror coefficients so far
+    sample : (N,) intp          -- which sample of the tile the ray belongs to
+    """
+
+    origin: NDArray
+    direction: NDArray
+    t_min: NDArray | float
+    throughput: NDArray
+    sample: NDArray
+
+    def take(self, keep: NDArray) -> _Rays:
+        """The rays at indices ``keep``, in order (compaction)."""
+        shared = self.origin.shape[1] == 1
+        return _Rays(
+            origin=self.origin if shared else self.origin[:, keep],
+            direction=self.direction[:, keep],
+            t_min=self.t_min if np.ndim(self.t_min) == 0 else self.t_min[keep],
+            throughput=self.throughput[keep],
+            sample=self.sample[keep],
+        )
+
+
+@dataclass(frozen=True)
+class _HitPoints:
+    """Compacted hits of one bounce: everything shading needs, per hit."""
+
+    point: NDArray  # (3, M)
+    normal: NDArray  # (3, M) unit, facing the incoming ray
+    band: NDArray  # (M,) error band of the point
+    view: NDArray  # (3, M) unit incoming direction
+    material: NDArray  # (M,) material id
+
+
+def render_tile(
+    world: World,
+    geometry: Geometry,
+    plan: Plan,
+    settings: Settings,
+    tile: Tile,
+    *,
+    terms: bool = False,
+    stats: Stats | None = None,
+) -> dict[str, NDArray]:
+    """Render one tile.
+
+    Parameters
+    ----------
+    world : World
+        The scene's arrays (materials and lights are read from here).
+    geometry : Geometry
+        The world's primitives with their acceleration structure.
+    plan : Plan
+        Which passes to run.
+    settings : Settings
+    tile : Tile
+    terms : bool
+        Also return the per-term images (:data:`TERMS`), which sum to the beauty.
+    stats : Stats or None
+        Counters to add this tile's rays and times to.
+
+    Returns
+    -------
+    dict of str to (tile.height, tile.width, 3) float64
+        ``"beauty"``, and with ``terms`` each name in :data:`TERMS`.
+    """
+    stats = stats if stats is not None else Stats()
+    k = settings.samples
+    n_samples = tile.pixels * k * k
+    names = TERMS if terms else ("beauty",)
+    buffers = {name: np.zeros((3, n_samples)) for name in names}
+
+    with stats.timer("camera"):
+        rng = _tile_rng(settings, tile) if settings.jitter else None
+        origin, direction, sample = camera_rays(
+            world.camera,
+            tile,
+            (settings.width, settings.height),
+            k,
+            dtype=settings.dtype,
+            rng=rng,
+        )
+    stats.count("camera", n_samples)
+    rays = _Rays(origin, direction, 0.0, np.ones(n_samples), sample)
+
+    for bounce in range(plan.depth + 1):
+        with stats.timer("closest"):
+            hits = geometry.closest(rays.origin, rays.direction, rays.t_min, np.inf)
+            found = np.flatnonzero(hits.prim >= 0)
+            rays = rays.take(found)
+            hits = Hits(hits.t[found], hits.prim[found])
+        if not found.size:
+            break
+        with stats.timer("surface"):
+            at = _hit_points(geometry, rays, hits)
+        ambient, diffuse, specular = _shade(world, geometry, plan, at, stats)
+        with stats.timer("accumulate"):
+            weight = rays.throughput
+            if terms and bounce == 0:
+                parts = {"ambient": ambient, "diffuse": diffuse, "specular": specular}
+            else:
+                key = "reflection" if terms else "beauty"
+                parts = {key: ambient + diffuse + specular}
+            for name, value in parts.items():
+                buffers[name][:, rays.sample] += weight * value
+        if bounce == plan.depth:
+            break
+        with stats.timer("bounce"):
+            rays = _spawn_mirror_rays(world, rays, at)
+        stats.count("bounce", rays.sample.size)
+        if not rays.sample.size:
+            break
+
+    with stats.timer("film"):
+        images = {name: film.box_reduce(b, tile, k) for name, b in buffers.items()}
+        if terms:
+            images["beauty"] = sum(images[name] for name in TERMS)
+    return images
+
+
+def _tile_rng(settings: Settings, tile: Tile) -> np.random.Generator:
+    """A generator that depends only on the seed and the tile, not on the workers."""
+    key = (tile.y0 * settings.width + tile.x0, tile.width, tile.height)
+    return np.random.default_rng(np.random.SeedSequence([settings.seed, *key]))
+
+
+def _hit_points(geometry: Geometry, rays: _Rays, hits: Hits) -> _HitPoints:
+    surface = geometry.surface(rays.origin, rays.direction, hits)
+    # Turn normals to face the incoming ray (SPEC.md: flipped when it arrives from
+    # inside); every spawned ray then leaves on the side the normal points to.
+    inside = vecmath.dot(surface.normal, rays.direction) > 0
+    normal = np.where(inside, -surface.normal, surface.normal)
+    return _HitPoints(
+        point=surface.point,
+        normal=normal,
+        band=surface.band,
+        view=rays.direction,
+        material=geometry.material[hits.prim],
+    )
+
+
+def _shade(
+    world: World, geometry: Geometry, plan: Plan, at: _HitPoints, stats: Stats
+) -> tuple[NDArray, NDArray, NDArray]:
+    """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
+    m = world.materials
+    mat = at.material
+    color = m.color[mat].T
+    zeros = np.zeros_like(at.point, dtype=np.float64)
+    ambient, diffuse, specular = zeros, zeros.copy(), zeros.copy()
+    if plan.ambient:
+        with stats.timer("shade"):
+            ambient = shading.ambient(color, m.ma[mat], world.lights.ambient[:, None])
+    if not (plan.directional or plan.point):
+        return ambient, diffuse, specular
+
+    # Only hits that some light term can brighten get shadow rays.
+    shadeable = (m.ml[mat] > 0) | (m.ms[mat] > 0)
+    L = world.lights
+    samples = [
+        lights.directional(L.directional_direction[i], L.directional_color[i])
+        for i in plan.directional
+    ]
+    for i in plan.point:
+        with stats.timer("shade"):
+            samples.append(
+                lights.point(
+                    L.point_position[i],
+                    L.point_color[i],
+                    L.point_falloff[i],
+                    L.point_deaddistance[i],
+                    at.point,
+                )
+            )
+    for light in samples:
+        with stats.timer("shade"):
+            cos_nl = vecmath.dot(at.normal, light.to_light)
+            lit = np.flatnonzero((cos_nl > 0) & shadeable)
+        if not lit.size:
+            continue
+        with stats.timer("shadow"):
+            visible = lit[~_in_shadow(geometry, at, light, lit)]
+        stats.count("shadow", lit.size)
+        if not visible.size:
+            continue
+        with stats.timer("shade"):
+            _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular)
+    return ambient, diffuse, specular
+
+
+def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, lit: NDArray):
+    """Whether the shadow ray from each hit in ``lit`` towards the light is blocked."""
+    to_light = _columns(light.to_light, lit)
+    origin = lights.offset_origin(at.point[:, lit], at.normal[:, lit], at.band[lit])
+    reach = light.distance if np.ndim(light.distance) == 0 else light.distance[lit]
+    # Hits within the band of the point are the surface it sits on, or another
+    # surface through the same point (the seams of the course's wall spheres),
+    # not occluders (SPEC.md section 3).
+    return geometry.occluded(origin, to_light, at.band[lit], reach)
+
+
+def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular) -> None:
+    """Add one light's Lambertian and specular terms at the visible hits."""
+    idx = mat[visible]
+    c = color[:, visible]
+    intensity = _columns(light.intensity, visible)
+    if plan.diffuse:
+        diffuse[:, visible] += shading.lambert(c, m.ml[idx], intensity, cos_nl[visible])
+    if plan.specular:
+        specular[:, visible] += shading.specular(
+            c,
+            m.ms[idx],
+            m.msm[idx],
+            m.msp[idx],
+            intensity,
+            at.normal[:, visible],
+            _columns(light.to_light, visible),
+            at.view[:, visible],
+        )
+
+
+def _columns(v: NDArray, idx: NDArray) -> NDArray:
+    """Columns ``idx`` of a ``(3, N)`` array; a shared ``(3, 1)`` column is broadcast."""
+    if v.shape[1] == 1:
+        return np.broadcast_to(v, (3, len(idx)))
+    return v[:, idx]
+
+
+def _spawn_mirror_rays(world: World, rays: _Rays, at: _HitPoints) -> _Rays:
+    """Reflected rays from the hits whose material has ``mr > 0``."""
+    mr = world.materials.mr[at.material]
+    keep = np.flatnonzero(mr * rays.throughput != 0)
+    normal = at.normal[:, keep]
+    direction, _ = vecmath.safe_normalize(vecmath.reflect(at.view[:, keep], normal))
+    return _Rays(
+        origin=lights.offset_origin(at.point[:, keep], normal, at.band[keep]),
+        direction=direction,
+        t_min=at.band[keep],
+        throughput=rays.throughput[keep] * mr[keep],
+        sample=rays.sample[keep],
+    )

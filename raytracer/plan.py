@@ -1,0 +1,147 @@
+"""The effects plan: simulate only what a scene calls for.
+
+Computed once from the world arrays and the settings, before any ray is traced,
+the plan names the passes a render runs. Each rule drops work whose result is
+exactly zero, so skipping never changes the image:
+
+* ``ambient``: some material has ``ma > 0`` and the ambient light is not black;
+* ``diffuse`` / ``specular``: some material has ``ml > 0`` / ``ms > 0`` and there
+  is a directional or point light that is not black;
+* ``directional`` / ``point`` light passes (with their shadow rays): lights of
+  that kind that are not black exist, and some material has ``ml > 0`` or ``ms > 0``;
+* ``falloff``: some active point light has ``falloff != 0`` (else no power);
+* ``bounce``: the depth limit is above 0 and some material has ``mr > 0``;
+* ``reduce``: more than one sample per pixel (else the samples are the pixels).
+
+The same rule applies ray by ray inside the passes (no shadow ray where
+``n.l <= 0`` or for a material with ``ml = ms = 0``; a bounce only from hits with
+``mr > 0``). ``force_all`` turns every pass on, for measuring what the plan saves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer.world import World
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Which passes a render runs, and for which lights.
+
+    Attributes
+    ----------
+    ambient, diffuse, specular, falloff, bounce, reduce : bool
+        See the module docstring.
+    directional, point : tuple of int
+        The lights of each kind that get a pass (black lights are dropped).
+    depth : int
+        Bounce limit in effect (0 when ``bounce`` is off).
+    """
+
+    ambient: bool
+    diffuse: bool
+    specular: bool
+    directional: tuple[int, ...]
+    point: tuple[int, ...]
+    falloff: bool
+    bounce: bool
+    reduce: bool
+    depth: int
+    meshes: bool = False
+
+    @property
+    def effects(self) -> list[str]:
+        """Names of the passes that run, in a fixed order."""
+        names = ["camera"]
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "depth":
+                continue
+            if f.name in ("directional", "point"):
+                if value:
+                    names.append(f"{f.name}_lights")
+                    names.append(f"{f.name}_shadows")
+            elif value:
+                names.append(f.name)
+        return names
+
+    def __str__(self) -> str:
+        lights = f"{len(self.directional)} directional, {len(self.point)} point"
+        return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
+
+
+def make_plan(world: World, *, spp: int, depth: int, force_all: bool = False) -> Plan:
+    """Decide the passes for a world and the render settings.
+
+    Parameters
+    ----------
+    world : World
+    spp : int
+        Samples per pixel.
+    depth : int
+        Bounce limit.
+    force_all : bool
+        Run every pass and every light whatever the scene (the benchmark's
+        baseline); the image is the same.
+
+    Examples
+    --------
+    >>> from raytracer.scene import parse_scene
+    >>> from raytracer.world import flatten
+    >>> w = flatten(parse_scene('''(Material m (color 1 1 1) (ma 1))
+    ...   (Sphere s (material m)) (Light a (type 0) (color 1 1 1)) (Camera c)
+    ...   (G g (I c1 c) (I a1 a) (I s1 s (T 0 0 5))) (Render g)'''))
+    >>> make_plan(w, spp=1, depth=3).effects
+    ['camera', 'ambient']
+    """
+    m, lights = world.materials, world.lights
+    has_geometry = world.spheres.count + world.triangles.count > 0
+    used = _used_materials(world)
+
+    def some(column: NDArray) -> bool:
+        return bool(np.any(column[used] != 0))
+
+    directional = tuple(
+        int(i) for i in np.flatnonzero(np.any(lights.directional_color != 0, axis=1))
+    )
+    point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
+    if force_all:
+        return Plan(
+            ambient=True,
+            diffuse=True,
+            specular=True,
+            directional=tuple(range(len(lights.directional_color))),
+            point=tuple(range(len(lights.point_color))),
+            falloff=True,
+            bounce=depth > 0,
+            reduce=True,
+            depth=depth,
+            meshes=world.triangles.count > 0,
+        )
+    diffuse = some(m.ml) and bool(directional or point)
+    specular = some(m.ms) and bool(directional or point)
+    lit = has_geometry and (diffuse or specular)
+    point = point if lit else ()
+    bounce = has_geometry and depth > 0 and some(m.mr)
+    return Plan(
+        ambient=has_geometry and some(m.ma) and bool(np.any(lights.ambient != 0)),
+        diffuse=has_geometry and diffuse,
+        specular=has_geometry and specular,
+        directional=directional if lit else (),
+        point=point,
+        falloff=bool(point) and bool(np.any(lights.point_falloff[list(point)] != 0)),
+        bounce=bounce,
+        reduce=spp > 1,
+        depth=depth if bounce else 0,
+        meshes=world.triangles.count > 0,
+    )
+
+
+def _used_materials(world: World) -> NDArray:
+    """Ids of the materials some primitive actually uses."""
+    ids = np.concatenate([world.spheres.material, world.triangles.material])
+    return np.unique(ids).astype(np.intp)

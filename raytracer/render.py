@@ -1,0 +1,340 @@
+"""The public render: settings in, an ``(H, W, 3)`` image out, tile by tile.
+
+A tile is the unit of memory, progress and parallel work. Tiles are sized from a
+memory budget (:func:`tile_grid`), so a 1920x1080 image at 16 spp needs no more
+memory than a small one, and they are rendered in worker processes when asked
+(``workers > 1``). A tile's pixels depend only on the world, the settings and
+the tile itself, so the image is the same for any number of workers.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import DTypeLike, NDArray
+
+from raytracer.camera import BLOCK, Tile
+from raytracer.errors import RenderWarning
+from raytracer.integrator import TERMS, Settings, render_tile
+from raytracer.intersect import Geometry
+from raytracer.plan import Plan, make_plan
+from raytracer.scene.model import Scene
+from raytracer.stats import Stats
+from raytracer.world import World, flatten
+
+# Default memory budget per process for one tile's working set.
+DEFAULT_MEMORY = 256 * 2**20
+# Bytes a sample ray needs while its tile renders: ray state, hit and surface
+# arrays, shading temporaries and BVH candidate lists (measured peak / rays,
+# see raytracer.bench).
+BYTES_PER_RAY = 1200
+# Fewer rays than this per tile and the per-pass overhead of NumPy calls shows.
+MIN_TILE_RAYS = 1 << 14
+
+
+@dataclass
+class RenderResult:
+    """An image with what it took to make it."""
+
+    image: NDArray
+    terms: dict[str, NDArray] | None
+    plan: Plan
+    stats: Stats
+    seconds: float
+
+
+def render(
+    scene: Scene | World | str | Path,
+    *,
+    size: tuple[int, int] = (512, 512),
+    spp: int = 4,
+    depth: int = 3,
+    dtype: DTypeLike = np.float64,
+    jitter: bool = False,
+    seed: int = 0,
+    workers: int = 1,
+    memory: int | None = None,
+    progress: bool | None = False,
+) -> NDArray:
+    """Render a scene to a linear-colour image.
+
+    Parameters
+    ----------
+    scene : Scene, World, str or Path
+        A parsed scene (:func:`raytracer.load_scene`), its flattened world, or a path.
+    size : (int, int)
+        ``(width, height)`` in pixels.
+    spp : int
+        Samples per pixel; a perfect square, taken as a sqrt(spp) x sqrt(spp) grid.
+    depth : int
+        Most mirror bounces per camera ray (0: none).
+    dtype : {numpy.float64, numpy.float32}
+        Precision of the geometry and rays.
+    jitter : bool
+        Jitter samples inside their grid cells (deterministic for a given ``seed``).
+    seed : int
+        Seed of the jitter.
+    workers : int
+        Processes to render tiles in (1: this process).
+    memory : int or None
+        Bytes one tile may use while it renders; tiles are sized from it.
+    progress : bool or None
+        Show a progress bar on stderr (None: when stderr is a terminal).
+
+    Returns
+    -------
+    (H, W, 3) float64
+        Linear colour, not clipped; row 0 at the top.
+
+    Examples
+    --------
+    >>> from raytracer.scene import parse_scene
+    >>> scene = parse_scene('''(Material m (color 1 0 0) (ma 1))
+    ...   (Sphere s (material m)) (Light a (type 0) (color 1 1 1)) (Camera c)
+    ...   (G g (I c1 c) (I a1 a) (I s1 s (T 0 0 5))) (Render g)''')
+    >>> image = render(scene, size=(8, 8), spp=1)
+    >>> image.shape, image[4, 4].tolist(), image[0, 0].tolist()
+    ((8, 8, 3), [1.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    """
+    return render_full(
+        scene,
+        size=size,
+        spp=spp,
+        depth=depth,
+        dtype=dtype,
+        jitter=jitter,
+        seed=seed,
+        workers=workers,
+        memory=memory,
+        progress=progress,
+    ).image
+
+
+def render_terms(scene: Scene | World | str | Path, **options) -> dict[str, NDArray]:
+    """Render and return each term of the Phong sum as its own image.
+
+    Takes the same options as :func:`render`. The images are ``"ambient"``,
+    ``"diffuse"``, ``"specular"`` (of what the camera rays hit directly),
+    ``"reflection"`` (everything that arrives through mirror bounces) and
+    ``"beauty"``, their sum: the image :func:`render` returns.
+    """
+    return render_full(scene, terms=True, **options).terms
+
+
+def render_full(
+    scene: Scene | World | str | Path,
+    *,
+    size: tuple[int, int] = (512, 512),
+    spp: int = 4,
+    depth: int = 3,
+    dtype: DTypeLike = np.float64,
+    jitter: bool = False,
+    seed: int = 0,
+    workers: int = 1,
+    memory: int | None = None,
+    progress: bool | None = False,
+    terms: bool = False,
+    accelerate: bool | None = None,
+    force_all: bool = False,
+) -> RenderResult:
+    """:func:`render`, returning the plan, the ray counts and the timings too.
+
+    Extra parameters
+    ----------------
+    terms : bool
+        Also keep the per-term images (see :func:`render_terms`).
+    accelerate : bool or None
+        BVH for large primitive kinds (None), always (True) or never (False).
+    force_all : bool
+        Run every pass whatever the scene needs (for measuring the plan).
+    """
+    started = time.perf_counter()
+    settings = make_settings(size=size, spp=spp, depth=depth, dtype=dtype, jitter=jitter, seed=seed)
+    world = _as_world(scene).astype(settings.dtype)
+    if settings.dtype == np.float32:
+        warn_if_float32_unsafe(world)
+    plan = make_plan(world, spp=settings.spp, depth=settings.depth, force_all=force_all)
+    tiles = tile_grid(settings, memory=memory, workers=workers)
+
+    image = np.zeros((settings.height, settings.width, 3))
+    term_images = {name: np.zeros_like(image) for name in TERMS} if terms else None
+    stats = Stats()
+    job = _Job(world, plan, settings, terms, accelerate)
+    for tile, images, tile_stats in _run(job, tiles, workers, progress):
+        rows = slice(tile.y0, tile.y0 + tile.height)
+        cols = slice(tile.x0, tile.x0 + tile.width)
+        image[rows, cols] = images["beauty"]
+        if term_images is not None:
+            for name in TERMS:
+                term_images[name][rows, cols] = images[name]
+        stats.merge(tile_stats)
+    if term_images is not None:
+        term_images["beauty"] = image
+    return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
+
+
+def make_settings(
+    *, size=(512, 512), spp=4, depth=3, dtype=np.float64, jitter=False, seed=0
+) -> Settings:
+    """Check the options and build :class:`Settings`; ValueError says what is wrong."""
+    width, height = (int(v) for v in size)
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
+    k = math.isqrt(int(spp))
+    if spp < 1 or k * k != spp:
+        raise ValueError(f"spp must be a perfect square (1, 4, 9, 16, ...), got {spp}")
+    if depth < 0:
+        raise ValueError(f"depth must not be negative, got {depth}")
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+    return Settings(width, height, k, int(depth), dtype, bool(jitter), int(seed))
+
+
+def _as_world(scene: Scene | World | str | Path) -> World:
+    if isinstance(scene, World):
+        return scene
+    if isinstance(scene, str | Path):
+        from raytracer.scene import load_scene
+
+        scene = load_scene(scene)
+    return flatten(scene)
+
+
+def warn_if_float32_unsafe(world: World) -> None:
+    """Warn when float32 cannot resolve the scene's smallest features at its scale.
+
+    The rule of ROBUSTNESS.md B10: float32 is safe while
+    ``u * max|coordinate| <= 1e-4 * smallest feature`` (u = 2^-24), i.e. while
+    rounding of positions stays well below the size of the smallest object.
+    """
+    u = float(np.finfo(np.float32).eps) / 2
+    scale = world.coordinate_scale()
+    feature = _smallest_feature(world)
+    if feature > 0 and u * scale > 1e-4 * feature:
+        warnings.warn(
+            f"{world.source}: float32 cannot resolve this scene: coordinates reach "
+            f"{scale:.3g} but its smallest object is {feature:.3g} across, so positions "
+            f"round by up to {u * scale:.2g}; use float64 (the default)",
+            RenderWarning,
+            stacklevel=3,
+        )
+
+
+def _smallest_feature(world: World) -> float:
+    sizes = []
+    if world.spheres.count:
+        linear = world.spheres.world_from_object[:, :, :3].astype(np.float64)
+        sizes.append(np.linalg.svd(linear, compute_uv=False)[:, -1].min())
+    if world.triangles.count:
+        v = world.triangles.vertices.astype(np.float64)
+        edges = np.linalg.norm(v - np.roll(v, 1, axis=1), axis=2).max(axis=1)
+        sizes.append(edges[edges > 0].min(initial=np.inf))
+    return float(min(sizes, default=0.0))
+
+
+def tile_grid(settings: Settings, *, memory: int | None = None, workers: int = 1) -> list[Tile]:
+    """Cut the image into tiles that fit the memory budget.
+
+    A tile holds at most ``memory / BYTES_PER_RAY`` sample rays, and there are at
+    least four tiles per worker when the image is big enough (so the last tile
+    does not leave the other workers idle). Tiles are squares of a multiple of
+    ``BLOCK`` sub-pixels where possible, in row-major order.
+    """
+    budget = DEFAULT_MEMORY if memory is None else int(memory)
+    spp = settings.spp
+    total = settings.width * settings.height * spp
+    rays = max(MIN_TILE_RAYS, budget // BYTES_PER_RAY)
+    if workers > 1:
+        rays = min(rays, max(MIN_TILE_RAYS, total // (4 * workers)))
+    side = max(1, math.isqrt(max(1, rays // spp)))
+    step = max(1, BLOCK // settings.samples)
+    if side > step:
+        side -= side % step
+    tw, th = min(side, settings.width), min(side, settings.height)
+    return [
+        Tile(x, y, min(tw, settings.width - x), min(th, settings.height - y))
+        for y in range(0, settings.height, th)
+        for x in range(0, settings.width, tw)
+    ]
+
+
+# --------------------------------------------------------------------------------------
+# Running tiles, here or in worker processes
+
+
+@dataclass
+class _Job:
+    """Everything a worker needs; built into a Geometry once per process."""
+
+    world: World
+    plan: Plan
+    settings: Settings
+    terms: bool
+    accelerate: bool | None
+
+
+_worker_state: dict = {}
+
+
+def _init_worker(job: _Job) -> None:
+    # A worker renders nothing but its tiles: one BLAS thread is enough, and two
+    # workers on two cores must not each start a pool of their own.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _worker_state["job"] = job
+    _worker_state["geometry"] = Geometry(job.world, accelerate=job.accelerate)
+
+
+def _render_one(tile: Tile):
+    job, geometry = _worker_state["job"], _worker_state["geometry"]
+    stats = Stats()
+    images = render_tile(
+        job.world, geometry, job.plan, job.settings, tile, terms=job.terms, stats=stats
+    )
+    return tile, images, stats
+
+
+def _run(job: _Job, tiles: list[Tile], workers: int, progress: bool | None):
+    bar = _progress_bar(len(tiles), progress)
+    try:
+        if workers <= 1 or len(tiles) == 1:
+            _init_worker(job)
+            for tile in tiles:
+                yield _render_one(tile)
+                bar.update()
+        else:
+            context = multiprocessing.get_context(
+                "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            )
+            with context.Pool(min(workers, len(tiles)), _init_worker, (job,)) as pool:
+                for result in pool.imap_unordered(_render_one, tiles):
+                    yield result
+                    bar.update()
+    finally:
+        bar.close()
+        _worker_state.clear()
+
+
+def _progress_bar(total: int, progress: bool | None):
+    """A tqdm bar over tiles on stderr, shown only after a second of rendering."""
+    if progress is None:
+        progress = sys.stderr.isatty()
+    from tqdm.auto import tqdm
+
+    return tqdm(
+        total=total,
+        unit="tile",
+        desc="rendering",
+        disable=not progress,
+        delay=1.0,
+        file=sys.stderr,
+        leave=False,
+    )

@@ -1,0 +1,195 @@
+"""The assignment's Phong variant, one function per term (SPEC.md section 3).
+
+    colour = ma C A  +  sum over lights [ ml C I max(n.l, 0)  +  ms S I max(-r.u, 0)^msp ]
+    S = msm C + (1 - msm) (1, 1, 1),     r = -l + 2 (l.n) n
+
+The renderer calls exactly these functions, and so do the notebooks, so a
+picture of one term is the term the renderer adds. Vectors are component-major,
+shape ``(3, ...)`` (a whole batch ``(3, N)`` or an image ``(3, H, W)``);
+per-point scalars have the trailing shape ``(...)``. Every function broadcasts,
+so a light's colour may be ``(3, 1)`` for the whole batch.
+
+Where a light is below the horizon (``n.l <= 0``) or in shadow, the caller does
+not call the per-light terms at all; the clamps below still keep every term
+finite and within ``[0, coefficient x I]`` for any input (ROBUSTNESS.md B9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import vecmath
+
+
+def ambient(color: NDArray, ma: NDArray, light: NDArray) -> NDArray:
+    """The ambient term ``ma C A``.
+
+    Parameters
+    ----------
+    color : (3, ...) float
+        Object colour C.
+    ma : (...) float
+        Ambient coefficient.
+    light : (3, ...) or (3, 1) float
+        A, the sum of the ambient lights' colours.
+
+    Returns
+    -------
+    (3, ...) float
+
+    Examples
+    --------
+    >>> ambient(np.array([[0.5], [1.0], [0.0]]), np.array([0.2]), np.ones((3, 1))).ravel().tolist()
+    [0.1, 0.2, 0.0]
+    """
+    return ma * color * light
+
+
+def lambert(color: NDArray, ml: NDArray, intensity: NDArray, cos_nl: NDArray) -> NDArray:
+    """The Lambertian term ``ml C I max(n.l, 0)``.
+
+    Parameters
+    ----------
+    color : (3, ...) float
+        Object colour C.
+    ml : (...) float
+        Lambertian coefficient.
+    intensity : (3, ...) float
+        The light's intensity I at the point (after falloff).
+    cos_nl : (...) float
+        ``n.l``, the cosine between the normal and the direction to the light.
+
+    Returns
+    -------
+    (3, ...) float
+
+    Examples
+    --------
+    >>> lambert(np.ones((3, 1)), np.array([0.5]), np.full((3, 1), 2.0), np.array([0.5]))[0]
+    array([0.5])
+    """
+    return ml * color * intensity * np.clip(cos_nl, 0.0, 1.0)
+
+
+def specular_color(color: NDArray, msm: NDArray) -> NDArray:
+    """The highlight colour ``S = msm C + (1 - msm) (1, 1, 1)``: metals tint it.
+
+    Examples
+    --------
+    >>> specular_color(np.array([[1.0], [0.0], [0.0]]), np.array([0.25])).ravel().tolist()
+    [1.0, 0.75, 0.75]
+    """
+    return msm * color + (1.0 - msm)
+
+
+def mirror_direction(to_light: NDArray, normal: NDArray) -> NDArray:
+    """``r = -l + 2 (l.n) n``: the direction to the light mirrored about the normal.
+
+    Examples
+    --------
+    >>> l = np.array([[0.6], [0.8], [0.0]])
+    >>> mirror_direction(l, np.array([[0.0], [1.0], [0.0]])).ravel().round(12).tolist()
+    [-0.6, 0.8, 0.0]
+    """
+    return 2.0 * vecmath.dot(to_light, normal) * normal - to_light
+
+
+def highlight(normal: NDArray, to_light: NDArray, view: NDArray, msp: NDArray) -> NDArray:
+    """The highlight's shape, ``max(-r.u, 0)^msp``, without colour or intensity.
+
+    Parameters
+    ----------
+    normal, to_light : (3, ...) float
+        Unit normal n and unit direction to the light l.
+    view : (3, ...) float
+        Unit ray direction u (from the eye towards the point).
+    msp : (...) float
+        The exponent; 0 gives 1 wherever the cosine is >= 0 (``0^0 = 1``).
+
+    Returns
+    -------
+    (...) float in [0, 1]
+
+    Notes
+    -----
+    The cosine is clamped to [0, 1] before the power: rounding can make it exceed
+    1 slightly, and ``(1 + 4e-16)^1e9`` is not 1 (ROBUSTNESS.md HC15).
+    """
+    cosine = np.clip(-vecmath.dot(mirror_direction(to_light, normal), view), 0.0, 1.0)
+    return np.power(cosine, msp)
+
+
+def specular(
+    color: NDArray,
+    ms: NDArray,
+    msm: NDArray,
+    msp: NDArray,
+    intensity: NDArray,
+    normal: NDArray,
+    to_light: NDArray,
+    view: NDArray,
+) -> NDArray:
+    """The specular term ``ms S I max(-r.u, 0)^msp``.
+
+    Parameters
+    ----------
+    color : (3, ...) float
+        Object colour C (tints the highlight by ``msm``).
+    ms, msm, msp : (...) float
+        Specular coefficient, metalness, exponent.
+    intensity : (3, ...) float
+        The light's intensity I at the point.
+    normal, to_light, view : (3, ...) float
+        Unit normal n, unit direction to the light l, unit ray direction u.
+
+    Returns
+    -------
+    (3, ...) float
+
+    Examples
+    --------
+    A highlight seen straight along the mirror direction has its full strength:
+
+    >>> n = np.array([[0.0], [0.0], [1.0]])
+    >>> term = specular(np.ones((3, 1)), np.array([0.5]), np.array([0.0]), np.array([50.0]),
+    ...                 np.ones((3, 1)), n, n, -n)
+    >>> term.ravel().tolist()
+    [0.5, 0.5, 0.5]
+    """
+    shape = highlight(normal, to_light, view, msp)
+    return ms * specular_color(color, msm) * intensity * shape
+
+
+def phong(
+    color: NDArray,
+    ma: NDArray,
+    ml: NDArray,
+    ms: NDArray,
+    msm: NDArray,
+    msp: NDArray,
+    ambient_light: NDArray,
+    intensity: NDArray,
+    normal: NDArray,
+    to_light: NDArray,
+    view: NDArray,
+) -> NDArray:
+    """Ambient plus one unshadowed light: the three terms summed.
+
+    ``n.l <= 0`` gives the ambient term alone (SPEC.md: the light then contributes
+    nothing, highlight included).
+
+    Examples
+    --------
+    >>> n = np.array([[0.0], [0.0], [1.0]])
+    >>> c = phong(np.ones((3, 1)), 0.1, 0.5, 0.5, 0.0, 50.0, np.ones((3, 1)),
+    ...           np.ones((3, 1)), n, n, -n)
+    >>> c.ravel().tolist()
+    [1.1, 1.1, 1.1]
+    """
+    cos_nl = vecmath.dot(normal, to_light)
+    lit = cos_nl > 0
+    direct = lambert(color, ml, intensity, cos_nl) + specular(
+        color, ms, msm, msp, intensity, normal, to_light, view
+    )
+    return ambient(color, ma, ambient_light) + np.where(lit, direct, 0.0)

@@ -1,0 +1,184 @@
+"""Ray-sphere intersection in object space, robust to scale, distance and tangency.
+
+Every sphere is the unit sphere under an affine map, so a world ray
+``o + t d`` is carried into the sphere's frame as ``o' + t d'`` (the same ``t``:
+affine maps keep the parameter) and solved against ``|x| = 1`` there. The object
+space direction ``d'`` is not unit length; nothing below assumes it is.
+
+Numerics (ROBUSTNESS.md sections 1.1-1.3, 3.7):
+
+* the discriminant in Hearn and Baker's form, ``a (1 - |l|^2)`` with ``l`` the
+  vector from the centre to the ray line's closest point, so a small or far
+  sphere is not lost to cancellation in ``b^2 - a c``;
+* the roots by Press et al.'s formula, ``q = -(b + sign(b) sqrt(disc))``, roots
+  ``q / a`` and ``c / q``, so neither root is a difference of near-equal numbers;
+* the hit point re-projected onto the unit sphere before it is mapped to world
+  space, with a bound on its rounding error (pbrt-v4's ``pError``) that the
+  spawned rays use to leave the surface (:func:`surface`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import vecmath
+
+
+def gamma(n: int, dtype: np.dtype) -> float:
+    """Pbrt's ``gamma_n = n u / (1 - n u)``: the relative error of ``n`` roundings."""
+    u = float(np.finfo(dtype).eps) / 2
+    return n * u / (1 - n * u)
+
+
+def intersect(
+    object_from_world: NDArray,
+    origins: NDArray,
+    directions: NDArray,
+    t_min: NDArray | float,
+    t_max: NDArray | float,
+) -> NDArray:
+    """Nearest hit distance of every ray on every sphere of a set.
+
+    Parameters
+    ----------
+    object_from_world : (L, 3, 4) float
+        Maps from world space to each sphere's unit-sphere frame.
+    origins : (3, N) or (3, 1) float
+        Ray origins; ``(3, 1)`` when all rays share one (camera rays).
+    directions : (3, N) float
+        Ray directions, any non-zero length.
+    t_min, t_max : (N,) float or float
+        Only roots with ``t_min < t < t_max`` count.
+
+    Returns
+    -------
+    t : (L, N) float
+        The smallest root in range for each sphere and ray; ``inf`` where none.
+
+    Notes
+    -----
+    With ``a = d'.d'``, ``b = o'.d'``, ``c = o'.o' - 1``, the roots of
+    ``a t^2 + 2 b t + c = 0`` are ``(-b -+ sqrt(b^2 - a c)) / a``. Writing
+    ``l = o' - (b / a) d'`` gives ``b^2 - a c = a (1 - l.l)`` exactly, and ``l.l``
+    is the squared distance of the ray line from the centre, which nothing large
+    is subtracted from (Hearn and Baker; Ray Tracing Gems ch. 7).
+
+    Examples
+    --------
+    >>> unit = np.eye(3, 4)[None]  # the unit sphere at the origin
+    >>> o = np.array([[0.0], [0.0], [5.0]])
+    >>> d = np.array([[0.0], [0.0], [-1.0]])
+    >>> intersect(unit, o, d, 0.0, np.inf).tolist()
+    [[4.0]]
+    """
+    m = object_from_world[:, None]  # (L, 1, 3, 4): broadcasts against the rays
+    o = vecmath.transform_points(m, origins)  # (3, L, N) or (3, L, 1)
+    d = vecmath.transform_vectors(m, directions)  # (3, L, N)
+
+    a = vecmath.dot(d, d)
+    b = vecmath.dot(o, d)
+    c = vecmath.dot(o, o) - 1.0
+    valid = a > 0  # a zero (or underflowed) direction never hits
+
+    # Distance of the ray line from the centre, squared, without cancellation.
+    beta = np.divide(b, a, out=np.zeros_like(a), where=valid)
+    closest = o - beta * d
+    disc = 1.0 - vecmath.dot(closest, closest)
+    valid &= disc >= 0
+
+    root = np.sqrt(np.maximum(a * disc, 0.0))
+    q = -(b + np.copysign(root, b))
+    # q = 0 only for a tangent ray whose closest point is the origin: both roots 0.
+    far = np.divide(q, a, out=np.zeros_like(a), where=valid)
+    near = np.divide(c, q, out=far.copy(), where=valid & (q != 0))
+    t_lo = np.minimum(near, far)
+    t_hi = np.maximum(near, far)
+
+    t = np.where(t_lo > t_min, t_lo, t_hi)
+    valid &= (t > t_min) & (t < t_max)
+    return np.where(valid, t, np.inf)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """What shading and spawned rays need to know about hit points.
+
+    Attributes
+    ----------
+    point : (3, N) float
+        World-space hit points.
+    normal : (3, N) float
+        Unit outward normals (not yet turned to face the ray).
+    band : (N,) float
+        How far a spawned ray's origin must move along the normal to be certainly
+        off the surface: a bound on the point's rounding error, projected on the
+        normal, with a factor of two to spare. A world-space distance.
+    """
+
+    point: NDArray
+    normal: NDArray
+    band: NDArray
+
+
+def surface(
+    world_from_object: NDArray,
+    object_from_world: NDArray,
+    origins: NDArray,
+    directions: NDArray,
+    t: NDArray,
+) -> Surface:
+    """Hit points, normals and error bands of rays on the spheres they hit.
+
+    Parameters
+    ----------
+    world_from_object, object_from_world : (N, 3, 4) float
+        The maps of the sphere each ray hit.
+    origins : (3, N) or (3, 1) float
+    directions : (3, N) float
+    t : (N,) float
+        Hit distances from :func:`intersect`.
+
+    Returns
+    -------
+    Surface
+
+    Notes
+    -----
+    The object-space point ``o' + t d'`` is divided by its length, which puts it
+    on the unit sphere to within ``gamma_5`` per component (pbrt-v4,
+    ``Sphere::Intersect``) whatever the rounding of ``t``. Mapping it to world
+    space adds pbrt's transform error, ``gamma_3 (sum_j |W_ij p_j| + |W_i3|)``.
+    A spawned ray's origin is then mapped back into object space by every sphere
+    test, which rounds again (``gamma_3`` of the terms of ``A x + a``); the band
+    covers that too, converted to world distance along the normal, so that the
+    spawned origin is outside the sphere in the arithmetic the test will do.
+    """
+    dtype = t.dtype
+    o = vecmath.transform_points(object_from_world, origins)
+    d = vecmath.transform_vectors(object_from_world, directions)
+    p_obj = o + t * d
+    p_obj /= vecmath.norm(p_obj)  # re-project onto the unit sphere
+
+    point = vecmath.transform_points(world_from_object, p_obj)
+    # A normal is a covector: n_world ~ L^T n_obj with L the linear part of
+    # object_from_world, and on the unit sphere n_obj = p_obj.
+    normal_raw = vecmath.transpose_vectors(object_from_world, p_obj)
+    normal, normal_length = vecmath.safe_normalize(normal_raw)
+
+    g3, g5 = gamma(3, dtype), gamma(5, dtype)
+    w_lin = np.abs(world_from_object[:, :, :3])  # (N, 3, 3)
+    abs_p_obj = np.abs(p_obj)
+    # World-space error of the point, per component.
+    world_error = (g3 + (1 + g3) * g5) * np.einsum("nij,jn->in", w_lin, abs_p_obj) + g3 * np.abs(
+        world_from_object[:, :, 3].T
+    )
+    along_normal = vecmath.dot(np.abs(normal), world_error)
+    # Object-space rounding when the spawned origin is mapped back, radially.
+    a_abs = np.abs(object_from_world)
+    back_error = g3 * (np.einsum("nij,jn->in", a_abs[:, :, :3], np.abs(point)) + a_abs[:, :, 3].T)
+    radial = vecmath.dot(abs_p_obj, back_error) + 4 * gamma(1, dtype)
+    band = 2.0 * (along_normal + radial / np.maximum(normal_length, np.finfo(dtype).tiny))
+    return Surface(point=point, normal=normal, band=band)

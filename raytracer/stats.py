@@ -1,0 +1,58 @@
+"""Counters and timers of a render: rays per kind, seconds per pass.
+
+A :class:`Stats` travels with each tile (also to and from worker processes) and
+tiles' stats add up. ``--stats PATH`` writes :meth:`Stats.to_json`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+RAY_KINDS = ("camera", "shadow", "bounce")
+
+
+@dataclass
+class Stats:
+    """Rays traced per kind and seconds spent per pass."""
+
+    rays: Counter = field(default_factory=Counter)
+    seconds: Counter = field(default_factory=Counter)
+
+    def count(self, kind: str, n: int) -> None:
+        """Add ``n`` rays of ``kind`` (``camera``, ``shadow`` or ``bounce``)."""
+        self.rays[kind] += int(n)
+
+    @contextmanager
+    def timer(self, name: str):
+        """Time a block and add its wall-clock seconds to pass ``name``."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - start
+
+    def merge(self, other: Stats) -> None:
+        """Add another tile's counts and times to these."""
+        self.rays.update(other.rays)
+        self.seconds.update(other.seconds)
+
+    @property
+    def total_rays(self) -> int:
+        """Rays of every kind."""
+        return sum(self.rays.values())
+
+    def to_json(self, effects: list[str], wall: float | None = None, **extra) -> dict:
+        """A JSON-ready dict: ``{"rays": ..., "effects": ..., "seconds": ...}``."""
+        out = {
+            "rays": {k: int(self.rays.get(k, 0)) for k in RAY_KINDS},
+            "effects": list(effects),
+            "seconds": {k: round(v, 6) for k, v in sorted(self.seconds.items())},
+        }
+        out["rays"]["total"] = self.total_rays
+        if wall is not None:
+            out["seconds"]["total"] = round(wall, 6)
+        out.update(extra)
+        return out

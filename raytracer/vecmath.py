@@ -1,0 +1,96 @@
+"""Small helpers for component-major vectors: arrays of shape ``(3, ...)``.
+
+The renderer keeps every batch of vectors component-major, ``v[0]`` the x
+components of all of them, ``v[1]`` the y and so on: each component is then one
+contiguous array, and the arithmetic below is a handful of whole-array ufunc calls
+(measured 2.5x faster than ``(N, 3)`` with ``einsum`` on this project's machines,
+DESIGN.md). A ``(3, 1)`` array stands for one vector shared by the whole batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def dot(a: NDArray, b: NDArray) -> NDArray:
+    """Dot products of corresponding vectors: ``(3, ...) x (3, ...) -> (...)``.
+
+    Examples
+    --------
+    >>> dot(np.array([[1.0], [2.0], [3.0]]), np.array([[4.0], [5.0], [6.0]])).tolist()
+    [32.0]
+    """
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def norm(v: NDArray) -> NDArray:
+    """Euclidean lengths: ``(3, ...) -> (...)``."""
+    return np.sqrt(dot(v, v))
+
+
+def safe_normalize(v: NDArray) -> tuple[NDArray, NDArray]:
+    """Unit vectors and lengths; a zero vector stays zero instead of becoming NaN.
+
+    Returns
+    -------
+    unit : (3, ...) array
+        ``v / |v|``, and exactly 0 where ``|v| == 0``.
+    length : (...) array
+        ``|v|``.
+
+    Examples
+    --------
+    >>> unit, length = safe_normalize(np.array([[3.0, 0.0], [4.0, 0.0], [0.0, 0.0]]))
+    >>> unit.tolist(), length.tolist()
+    ([[0.6, 0.0], [0.8, 0.0], [0.0, 0.0]], [5.0, 0.0])
+    """
+    length = norm(v)
+    unit = np.zeros_like(v)
+    np.divide(v, length, out=unit, where=length > 0)
+    return unit, length
+
+
+def reflect(d: NDArray, n: NDArray) -> NDArray:
+    """Mirror ``d`` about the plane with unit normal ``n``: ``d - 2 (d.n) n``.
+
+    Examples
+    --------
+    >>> reflect(np.array([[1.0], [-1.0], [0.0]]), np.array([[0.0], [1.0], [0.0]])).ravel().tolist()
+    [1.0, 1.0, 0.0]
+    """
+    return d - 2.0 * dot(d, n) * n
+
+
+def transform_points(m: NDArray, p: NDArray) -> NDArray:
+    """Apply affine maps to points: ``m (..., 3, 4)`` to ``p (3, ...)``.
+
+    ``m``'s leading axes broadcast against ``p``'s trailing ones, so one matrix
+    ``(3, 4)`` maps a whole batch and ``(N, 3, 4)`` maps point i by matrix i.
+    The sums are written out (no BLAS) so that every element is computed by the
+    same sequence of roundings whichever batch it is in.
+    """
+    return np.stack(
+        [
+            m[..., i, 0] * p[0] + m[..., i, 1] * p[1] + m[..., i, 2] * p[2] + m[..., i, 3]
+            for i in range(3)
+        ]
+    )
+
+
+def transform_vectors(m: NDArray, v: NDArray) -> NDArray:
+    """Apply the linear part of affine maps ``m (..., 3, 4)`` to vectors ``v (3, ...)``."""
+    return np.stack(
+        [m[..., i, 0] * v[0] + m[..., i, 1] * v[1] + m[..., i, 2] * v[2] for i in range(3)]
+    )
+
+
+def transpose_vectors(m: NDArray, v: NDArray) -> NDArray:
+    """Apply the transpose of the linear part: ``L^T v``, as normals need.
+
+    A normal is a covector: if ``object_from_world`` has linear part ``L``, an
+    object-space normal ``n`` maps to the world-space normal ``L^T n`` (up to length).
+    """
+    return np.stack(
+        [m[..., 0, i] * v[0] + m[..., 1, i] * v[1] + m[..., 2, i] * v[2] for i in range(3)]
+    )
