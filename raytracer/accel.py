@@ -15,8 +15,8 @@ vectorised, so that Python only ever loops over tree levels and over leaves:
    hit so far is closer than the box) and the survivors are tested against the
    leaf's primitives as one dense ``(L, N)`` array pass.
 
-The build splits primitives at the median of their centroids along the longest
-axis (an object median), with leaves of at most ``leaf_size``.
+The build uses the binned surface area heuristic (SAH), with leaves of at most
+``leaf_size`` primitives.
 
 Every box test is conservative: boxes are grown by a few ulps, ``t_far`` by
 pbrt's ``1 + 2 gamma_3``, and an axis on which a packet's directions change sign
@@ -32,7 +32,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 LEAF_SIZE = 8
-PACKET_SIZE = 64
 
 
 @dataclass(frozen=True)
@@ -49,6 +48,10 @@ class BVH:
         For a leaf, its primitives are ``order[start:start + count]``.
     order : (P,) intp
         Primitive ids, leaf by leaf.
+    lo_t, hi_t : (3, K) float
+        The node boxes again, component-major, for fast gathers.
+    leaf_prims : (K, leaf_size) intp
+        A leaf's primitive ids, padded with -1 (all -1 for inner nodes).
     """
 
     lo: NDArray
@@ -57,6 +60,9 @@ class BVH:
     start: NDArray
     count: NDArray
     order: NDArray
+    lo_t: NDArray
+    hi_t: NDArray
+    leaf_prims: NDArray
 
     @property
     def leaves(self) -> NDArray:
@@ -65,7 +71,7 @@ class BVH:
 
 
 def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
-    """Build a BVH over primitive boxes by object-median splits.
+    """Build a BVH over primitive boxes with the binned surface area heuristic.
 
     Parameters
     ----------
@@ -77,6 +83,18 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     Returns
     -------
     BVH
+
+    Notes
+    -----
+    At every node the primitives' centroids are sorted into ``SAH_BINS`` bins per
+    axis, and the split between bins that minimises
+    ``area(L) N_L + area(R) N_R`` (the expected number of primitive tests of a ray
+    that enters the node, up to a constant) is taken (pbrt-v4 section 7.3), as
+    long as it is cheaper than testing all of the node's primitives; a node with
+    more than ``leaf_size`` primitives is always split. A node whose centroids all
+    coincide is split at its middle. A primitive much larger than its neighbours
+    (the course's radius-1e5 walls) so ends in a leaf of its own, and does not
+    drag small ones into every ray's tests.
 
     Examples
     --------
@@ -102,33 +120,99 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     stack = [(new_node(0, len(order)), 0, len(order))]
     while stack:
         node, begin, end = stack.pop()
-        if end - begin <= leaf_size:
+        ids = order[begin:end]
+        split = _sah_split(lo[ids], hi[ids], centroid[ids], leaf_size)
+        if split is None:
             # Ids ascending within a leaf: ties between equal hit distances then go
             # to the lowest id, as they do in brute force.
-            order[begin:end] = np.sort(order[begin:end])
+            order[begin:end] = np.sort(ids)
             continue
-        ids = order[begin:end]
-        c = centroid[ids]
-        axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
-        mid = (end - begin) // 2
-        # A stable partition around the median keeps builds deterministic.
-        part = np.argsort(c[:, axis], kind="stable")
-        order[begin:end] = ids[part]
-        left = new_node(begin, begin + mid)
-        new_node(begin + mid, end)
+        left_side = split
+        # A stable partition keeps the build deterministic.
+        order[begin:end] = np.concatenate([ids[left_side], ids[~left_side]])
+        mid = begin + int(left_side.sum())
+        left = new_node(begin, mid)
+        new_node(mid, end)
         child[node] = left
-        stack.append((left + 1, begin + mid, end))
-        stack.append((left, begin, begin + mid))
+        stack.append((left + 1, mid, end))
+        stack.append((left, begin, mid))
 
     tree_lo, tree_hi = _grow(np.array(n_lo), np.array(n_hi))
+    child = np.array(child, dtype=np.intp)
+    start = np.array(start, dtype=np.intp)
+    count = np.array(count, dtype=np.intp)
+    leaf_prims = np.full((len(child), leaf_size), -1, dtype=np.intp)
+    for node in np.flatnonzero(child < 0):
+        leaf_prims[node, : count[node]] = order[start[node] : start[node] + count[node]]
     return BVH(
         lo=tree_lo,
         hi=tree_hi,
-        child=np.array(child, dtype=np.intp),
-        start=np.array(start, dtype=np.intp),
-        count=np.array(count, dtype=np.intp),
+        child=child,
+        start=start,
+        count=count,
         order=order,
+        lo_t=np.ascontiguousarray(tree_lo.T),
+        hi_t=np.ascontiguousarray(tree_hi.T),
+        leaf_prims=leaf_prims,
     )
+
+
+SAH_BINS = 16
+# What visiting a node costs, in units of one primitive test: a node visit is two
+# box tests of about twice the cost of a sphere test each (measured, float64).
+SAH_TRAVERSAL_COST = 4.0
+
+
+def _sah_split(lo: NDArray, hi: NDArray, centroid: NDArray, leaf_size: int) -> NDArray | None:
+    """The left side of the best SAH split of a node's primitives, or None for a leaf."""
+    n = len(lo)
+    if n <= 1:
+        return None
+    c_lo, c_hi = centroid.min(axis=0), centroid.max(axis=0)
+    extent = c_hi - c_lo
+    best_cost, best = np.inf, None
+    for axis in np.flatnonzero(extent > 0):
+        bins = np.minimum(
+            ((centroid[:, axis] - c_lo[axis]) / extent[axis] * SAH_BINS).astype(np.intp),
+            SAH_BINS - 1,
+        )
+        b_count = np.bincount(bins, minlength=SAH_BINS)
+        b_lo = np.full((SAH_BINS, 3), np.inf)
+        b_hi = np.full((SAH_BINS, 3), -np.inf)
+        np.minimum.at(b_lo, bins, lo)
+        np.maximum.at(b_hi, bins, hi)
+        # Boxes and counts left of each of the SAH_BINS - 1 candidate planes...
+        left_n = np.cumsum(b_count)[:-1]
+        left_area = box_area(np.minimum.accumulate(b_lo)[:-1], np.maximum.accumulate(b_hi)[:-1])
+        # ...and right of them.
+        right_n = n - left_n
+        right_area = box_area(
+            np.minimum.accumulate(b_lo[::-1])[::-1][1:], np.maximum.accumulate(b_hi[::-1])[::-1][1:]
+        )
+        with np.errstate(invalid="ignore"):  # empty sides: inf area x 0 count
+            cost = np.where(left_n > 0, left_area * left_n, 0) + np.where(
+                right_n > 0, right_area * right_n, 0
+            )
+        cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
+        k = int(np.argmin(cost))
+        if cost[k] < best_cost:
+            best_cost, best = cost[k], bins <= k
+    # Split while the two children cost less than testing everything here, and
+    # always when a leaf could not hold everything.
+    area = box_area(lo.min(axis=0), hi.max(axis=0))
+    split_cost = SAH_TRAVERSAL_COST + best_cost / area if area > 0 else np.inf
+    if n <= leaf_size and not split_cost < n:
+        return None
+    if best is None:
+        # Every centroid in one place: no plane separates them; halve the list.
+        best = np.arange(n) < n // 2
+    return best
+
+
+def box_area(lo: NDArray, hi: NDArray) -> NDArray:
+    """Surface areas of boxes (half of it: the constant factor does not matter)."""
+    e = np.maximum(hi - lo, 0)
+    return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
 
 
 def _grow(lo: NDArray, hi: NDArray) -> tuple[NDArray, NDArray]:
@@ -156,28 +240,49 @@ def safe_inverse(directions: NDArray) -> NDArray:
 
 
 @dataclass(frozen=True)
-class Candidates:
-    """Which rays may hit which leaves, leaf by leaf (rays as a CSR list).
+class Pairs:
+    """Which rays may hit which leaves: one ``(ray, leaf)`` pair per row.
 
-    ``rays[offsets[i]:offsets[i + 1]]`` are the rays to test against
-    ``leaves[i]``; leaves come roughly nearest first.
+    Attributes
+    ----------
+    ray : (P,) intp
+        Index of the ray in its batch.
+    leaf : (P,) intp
+        Node id of the leaf.
+    enter : (P,) float
+        Where the ray enters the leaf's box (at least its ``t_min``).
     """
 
-    leaves: NDArray
-    offsets: NDArray
-    rays: NDArray
+    ray: NDArray
+    leaf: NDArray
+    enter: NDArray
 
 
-def candidates(
+# Packets shrink as they descend: 64 consecutive rays near the root (where every
+# packet enters every node anyway), 8 from level 2, single rays from level 4. So
+# coherent rays (camera, shadow) share the box tests of the upper levels, and
+# incoherent ones (mirror bounces off curved surfaces) are not held back by a
+# wide packet lower down, where each ray meets only a few boxes.
+PACKET_SIZES = (64, 8, 1)
+SPLIT_LEVELS = (2, 4)
+
+
+def traverse(
     bvh: BVH,
     origins: NDArray,
     inverse: NDArray,
     t_min: NDArray,
     t_max: NDArray,
     *,
-    packet_size: int = PACKET_SIZE,
-) -> Candidates:
-    """Traverse the tree with packets of consecutive rays.
+    packet_sizes: tuple[int, ...] = PACKET_SIZES,
+    split_levels: tuple[int, ...] = SPLIT_LEVELS,
+) -> Pairs:
+    """Find every (ray, leaf) pair whose box the ray's segment meets.
+
+    Breadth first over ``(packet, node)`` pairs, one level of the tree per step;
+    packets are split into smaller ones at ``split_levels``. A packet that reaches
+    a leaf is expanded into its rays, and each is slab-tested against the leaf's
+    box on its own, so the result is exact per ray (and conservative).
 
     Parameters
     ----------
@@ -187,149 +292,134 @@ def candidates(
         :func:`safe_inverse` of the directions.
     t_min, t_max : (N,) float
         The ray segments.
-    packet_size : int
-        Rays per packet.
+    packet_sizes : tuple of int
+        Rays per packet, each size a multiple of the next; the last should be 1.
+    split_levels : tuple of int
+        Tree levels at which packets are split into the next size.
 
     Returns
     -------
-    Candidates
+    Pairs
     """
     n = inverse.shape[1]
-    starts = np.arange(0, n, packet_size)
-    sizes = np.minimum(packet_size, n - starts)
-    packets = _packet_bounds(origins, inverse, t_min, t_max, starts)
-
-    # Breadth first over (packet, node) pairs, from (every packet, root).
-    pair_packet = np.arange(len(starts))
-    pair_node = np.zeros(len(starts), dtype=np.intp)
-    found_packet, found_leaf, found_enter = [], [], []
+    rays = _RayBounds(origins, inverse, t_min, t_max)
+    levels = [_PacketBounds.of(rays, size) if size > 1 else rays for size in packet_sizes]
+    level = 0
+    pair_packet = np.arange(levels[0].count)
+    pair_node = np.zeros(levels[0].count, dtype=np.intp)
+    packet_pairs, ray_pairs = [], []
+    depth = 0
     while pair_packet.size:
-        enter, hit = _packet_slab(bvh, packets, pair_packet, pair_node)
+        if level + 1 < len(packet_sizes) and depth == split_levels[level]:
+            ratio = packet_sizes[level] // packet_sizes[level + 1]
+            level += 1
+            pair_packet = (pair_packet[:, None] * ratio + np.arange(ratio)).ravel()
+            pair_node = np.repeat(pair_node, ratio)
+            real = pair_packet < levels[level].count  # the last packet may be short
+            pair_packet, pair_node = pair_packet[real], pair_node[real]
+        enter, hit = levels[level].slab(bvh, pair_packet, pair_node)
         pair_packet, pair_node, enter = pair_packet[hit], pair_node[hit], enter[hit]
         first_child = bvh.child[pair_node]
         leaf = first_child < 0
-        found_packet.append(pair_packet[leaf])
-        found_leaf.append(pair_node[leaf])
-        found_enter.append(enter[leaf])
+        if packet_sizes[level] == 1:
+            ray_pairs.append((pair_packet[leaf], pair_node[leaf], enter[leaf]))
+        else:
+            packet_pairs.append((packet_sizes[level], pair_packet[leaf], pair_node[leaf]))
         inner = ~leaf
         pair_packet = np.repeat(pair_packet[inner], 2)
         pair_node = (first_child[inner][:, None] + np.arange(2)).ravel()
+        depth += 1
 
-    packet = np.concatenate(found_packet)
-    leaf = np.concatenate(found_leaf)
-    enter = np.concatenate(found_enter)
-    if not packet.size:
+    # Packets that reached a leaf: one pair per ray, each slab-tested on its own.
+    for size, packet, node in packet_pairs:
+        start = packet * size
+        lengths = np.minimum(size, n - start)
+        ray = np.repeat(start - (np.cumsum(lengths) - lengths), lengths) + np.arange(lengths.sum())
+        node = np.repeat(node, lengths)
+        enter, hit = rays.slab(bvh, ray, node)
+        ray_pairs.append((ray[hit], node[hit], enter[hit]))
+    if not ray_pairs:
         empty = np.zeros(0, dtype=np.intp)
-        return Candidates(empty, np.zeros(1, dtype=np.intp), empty)
-
-    # Leaves nearest first (by the earliest entry of any of their packets), so that
-    # closest-hit queries have found near hits before they reach far leaves.
-    leaf_ids, inverse_leaf = np.unique(leaf, return_inverse=True)
-    nearest = np.full(len(leaf_ids), np.inf)
-    np.minimum.at(nearest, inverse_leaf, enter)
-    rank = np.empty(len(leaf_ids), dtype=np.intp)
-    rank[np.argsort(nearest, kind="stable")] = np.arange(len(leaf_ids))
-    by_leaf = np.lexsort((packet, rank[inverse_leaf]))
-    packet, leaf_rank = packet[by_leaf], rank[inverse_leaf][by_leaf]
-
-    # Expand packets into their rays: each pair contributes sizes[packet] rays.
-    lengths = sizes[packet]
-    total = int(lengths.sum())
-    base = np.repeat(starts[packet] - (np.cumsum(lengths) - lengths), lengths)
-    rays = base + np.arange(total)
-    per_leaf = np.bincount(leaf_rank, weights=lengths, minlength=len(leaf_ids)).astype(np.intp)
-    offsets = np.concatenate([[0], np.cumsum(per_leaf)])
-    ordered_leaves = leaf_ids[np.argsort(nearest, kind="stable")]
-    return Candidates(ordered_leaves, offsets, rays)
+        return Pairs(empty, empty, np.zeros(0, dtype=inverse.dtype))
+    ray, leaf, enter = (np.concatenate(parts) for parts in zip(*ray_pairs, strict=True))
+    return Pairs(ray, leaf, enter)
 
 
-@dataclass(frozen=True)
-class _Packets:
-    """Per packet: origin box, inverse-direction interval, and segment range."""
+class _RayBounds:
+    """Single rays as the smallest packets: exact slab tests, one ray per pair."""
 
-    o_lo: NDArray  # (3, Q)
-    o_hi: NDArray
-    i_lo: NDArray  # (3, Q); meaningful only where `same_sign`
-    i_hi: NDArray
-    same_sign: NDArray  # (3, Q) bool: every ray of the packet has this sign of d_k
-    t_lo: NDArray  # (Q,) smallest t_min
-    t_hi: NDArray  # (Q,) largest t_max
+    def __init__(self, origins, inverse, t_min, t_max) -> None:
+        self.shared = origins.shape[1] == 1
+        self.origins = origins
+        self.inverse = inverse
+        self.t_min = np.broadcast_to(t_min, inverse.shape[1:])
+        self.t_max = np.broadcast_to(t_max, inverse.shape[1:])
+        self.count = inverse.shape[1]
+
+    def slab(self, bvh: BVH, ray: NDArray, node: NDArray) -> tuple[NDArray, NDArray]:
+        """Slab test of rays against node boxes: (entry, hit), one per pair."""
+        enter = self.t_min.take(ray)
+        leave = self.t_max.take(ray)
+        for k in range(3):
+            o = self.origins[k, 0] if self.shared else self.origins[k].take(ray)
+            inv = self.inverse[k].take(ray)
+            t0 = (bvh.lo_t[k].take(node) - o) * inv
+            t1 = (bvh.hi_t[k].take(node) - o) * inv
+            np.maximum(enter, np.minimum(t0, t1), out=enter)
+            np.minimum(leave, np.maximum(t0, t1), out=leave)
+        return enter, enter <= leave * far_growth(leave.dtype)
 
 
-def _packet_bounds(origins, inverse, t_min, t_max, starts) -> _Packets:
-    if origins.shape[1] == 1:
-        o_lo = o_hi = np.repeat(origins, len(starts), axis=1)
-    else:
+class _PacketBounds:
+    """Packets of ``size`` consecutive rays, bounded for interval slab tests.
+
+    Per packet and axis: the origin bound that gives the earliest entry and the
+    one that gives the latest exit, the interval of ``1 / d``, and the sign of
+    ``d`` (0 where it is not the same for every ray of the packet: that axis
+    then constrains nothing). All component-major, ``(3, Q)``.
+    """
+
+    @classmethod
+    def of(cls, rays: _RayBounds, size: int) -> _PacketBounds:
+        self = cls()
+        n = rays.count
+        starts = np.arange(0, n, size)
+        origins = np.broadcast_to(rays.origins, rays.inverse.shape)
         o_lo = np.minimum.reduceat(origins, starts, axis=1)
         o_hi = np.maximum.reduceat(origins, starts, axis=1)
-    i_lo = np.minimum.reduceat(inverse, starts, axis=1)
-    i_hi = np.maximum.reduceat(inverse, starts, axis=1)
-    same_sign = (i_lo > 0) | (i_hi < 0)
-    return _Packets(
-        o_lo=o_lo,
-        o_hi=o_hi,
-        i_lo=i_lo,
-        i_hi=i_hi,
-        same_sign=same_sign,
-        t_lo=np.minimum.reduceat(np.broadcast_to(t_min, inverse.shape[1:]), starts),
-        t_hi=np.maximum.reduceat(np.broadcast_to(t_max, inverse.shape[1:]), starts),
-    )
+        self.i_lo = np.minimum.reduceat(rays.inverse, starts, axis=1)
+        self.i_hi = np.maximum.reduceat(rays.inverse, starts, axis=1)
+        self.t_lo = np.minimum.reduceat(rays.t_min, starts)
+        self.t_hi = np.maximum.reduceat(rays.t_max, starts)
+        self.positive = self.i_lo > 0
+        self.free = ~self.positive & ~(self.i_hi < 0)
+        # For d > 0 a slab is entered at (lo - o) / d, earliest for the largest o,
+        # and left at (hi - o) / d, latest for the smallest o; mirrored for d < 0.
+        self.near_o = np.where(self.positive, o_hi, o_lo)
+        self.far_o = np.where(self.positive, o_lo, o_hi)
+        self.count = len(starts)
+        return self
 
-
-def _packet_slab(bvh: BVH, pk: _Packets, packet: NDArray, node: NDArray):
-    """Interval slab test of packets against nodes; returns (entry bound, may hit)."""
-    enter = pk.t_lo[packet].copy()
-    leave = pk.t_hi[packet].copy()
-    growth = far_growth(enter.dtype)
-    for k in range(3):
-        box_lo, box_hi = bvh.lo[node, k], bvh.hi[node, k]
-        o_lo, o_hi = pk.o_lo[k, packet], pk.o_hi[k, packet]
-        i_lo, i_hi = pk.i_lo[k, packet], pk.i_hi[k, packet]
-        positive = i_lo > 0
-        # For d_k > 0 the slab is entered at (lo - o) / d_k and left at (hi - o) / d_k;
-        # over the packet the entry is earliest for the largest o and, where the
-        # numerator is negative, the largest 1 / d_k (and the mirror for d_k < 0).
-        near_num = np.where(positive, box_lo - o_hi, box_hi - o_lo)
-        far_num = np.where(positive, box_hi - o_lo, box_lo - o_hi)
-        near = np.minimum(near_num * i_lo, near_num * i_hi)
-        far = np.maximum(far_num * i_lo, far_num * i_hi)
-        constrained = pk.same_sign[k, packet]
-        np.maximum(enter, near, out=enter, where=constrained)
-        np.minimum(leave, far * growth, out=leave, where=constrained)
-    return enter, enter <= leave
+    def slab(self, bvh: BVH, packet: NDArray, node: NDArray) -> tuple[NDArray, NDArray]:
+        """Interval slab test of packets against node boxes: (entry bound, may hit)."""
+        enter = self.t_lo.take(packet)
+        leave = self.t_hi.take(packet)
+        for k in range(3):
+            lo, hi = bvh.lo_t[k].take(node), bvh.hi_t[k].take(node)
+            positive = self.positive[k].take(packet)
+            near_num = np.where(positive, lo, hi) - self.near_o[k].take(packet)
+            far_num = np.where(positive, hi, lo) - self.far_o[k].take(packet)
+            i_lo, i_hi = self.i_lo[k].take(packet), self.i_hi[k].take(packet)
+            # Over the interval of 1 / d, the extreme products are at its ends.
+            near = np.minimum(near_num * i_lo, near_num * i_hi)
+            far = np.maximum(far_num * i_lo, far_num * i_hi)
+            free = self.free[k].take(packet)
+            np.maximum(enter, near, out=enter, where=~free)
+            np.minimum(leave, far, out=leave, where=~free)
+        return enter, enter <= leave * far_growth(leave.dtype)
 
 
 def far_growth(dtype: np.dtype) -> float:
     """Pbrt's ``1 + 2 gamma_3``: the factor on ``t_far`` that makes box tests conservative."""
     u = float(np.finfo(dtype).eps) / 2
     return 1 + 2 * (3 * u) / (1 - 3 * u)
-
-
-def ray_slab(
-    lo: NDArray, hi: NDArray, origins: NDArray, inverse: NDArray, t_min, t_max
-) -> tuple[NDArray, NDArray]:
-    """Per-ray slab test against one box.
-
-    Parameters
-    ----------
-    lo, hi : (3,) float
-        The box.
-    origins : (3, N) or (3, 1) float
-    inverse : (3, N) float
-        :func:`safe_inverse` of the directions.
-    t_min, t_max : (N,) float or float
-
-    Returns
-    -------
-    enter : (N,) float
-        Where each ray enters the box (clamped to ``t_min``).
-    hit : (N,) bool
-        Whether the segment ``(t_min, t_max)`` meets the box.
-    """
-    t0 = (lo[:, None] - origins) * inverse
-    t1 = (hi[:, None] - origins) * inverse
-    near = np.minimum(t0, t1)
-    far = np.maximum(t0, t1)
-    enter = np.maximum(np.maximum(near[0], near[1]), np.maximum(near[2], t_min))
-    leave = np.minimum(np.minimum(far[0], far[1]), far[2]) * far_growth(inverse.dtype)
-    return enter, (enter <= leave) & (enter <= t_max)

@@ -8,9 +8,9 @@ answers the two queries a Whitted tracer needs, pbrt's ``Intersect`` and
 * :meth:`Geometry.closest`: for each ray, the nearest hit in ``(t_min, t_max)``;
 * :meth:`Geometry.occluded`: for each ray, whether anything lies in ``(t_min, t_max)``.
 
-Primitive ids are global: spheres first, then triangles. Ties between equal
-distances go to the lowest id, whichever structure found them, so the BVH and
-brute force give the same image.
+Primitive ids are global: the world's spheres first, then its triangles. Ties
+between equal distances go to the lowest id, whichever structure found them, so
+the BVH and brute force give the same image.
 """
 
 from __future__ import annotations
@@ -26,12 +26,14 @@ from raytracer.world import World
 
 NO_HIT = -1
 
-# Brute force below this many primitives of a kind: a BVH only pays once a ray would
-# otherwise test more primitives than the few box tests that replace them.
+# Brute force up to this many primitives of a kind: every ray against every one
+# in a dense (P, N) pass, which beats any tree until a ray would test more
+# primitives than the few box tests that replace them.
 BVH_THRESHOLD = 16
-# At most this many (primitive x ray) elements per dense pass: the temporaries of
-# one pass then stay in cache (16k-64k per array ran fastest here, DESIGN.md).
-CHUNK_ELEMENTS = 1 << 16
+# Primitive tests run in chunks of about this many (primitive, ray) elements, so
+# that the temporaries of a test stay in the L2 cache: measured here, 8k-50k
+# elements per array ran twice as fast as 400k.
+CHUNK_ELEMENTS = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -53,12 +55,10 @@ class Hits:
 
 @dataclass
 class _Part:
-    """One primitive kind with its structure and the offset of its global ids."""
+    """One primitive kind with its BVH (None: brute force)."""
 
     kind: object
-    offset: int
     bvh: accel.BVH | None
-    groups: list  # brute force: consecutive id ranges, as index arrays
 
 
 class Geometry:
@@ -77,26 +77,27 @@ class Geometry:
     def __init__(self, world: World, *, accelerate: bool | None = None) -> None:
         self.dtype = world.dtype
         self.parts: list[_Part] = []
-        materials = []
-        offset = 0
+        self.count = world.spheres.count + world.triangles.count
+        self.material = np.concatenate([world.spheres.material, world.triangles.material])
+        # Which part holds global id i, and at which local index.
+        self.part_of = np.zeros(self.count, dtype=np.intp)
+        self.local_of = np.zeros(self.count, dtype=np.intp)
+        parts = []
         for kind in kinds_of(world):
-            use_bvh = kind.count > BVH_THRESHOLD if accelerate is None else accelerate
-            if use_bvh:
-                lo, hi = kind.bounds()
-                part = _Part(kind, offset, accel.build(lo, hi), [])
-            else:
-                step = accel.LEAF_SIZE * 2
-                part = _Part(
-                    kind,
-                    offset,
-                    None,
-                    [np.arange(s, min(s + step, kind.count)) for s in range(0, kind.count, step)],
-                )
-            self.parts.append(part)
-            materials.append(kind.material)
-            offset += kind.count
-        self.count = offset
-        self.material = np.concatenate(materials) if materials else np.zeros(0, dtype=np.intp)
+            size = len(kind.ids)
+            if not (size > BVH_THRESHOLD if accelerate is None else accelerate):
+                parts.append(_Part(kind, None))
+                continue
+            big = _big_primitives(*kind.bounds()) if accelerate is None else np.zeros(0, int)
+            if big.size:
+                parts.append(_Part(kind.select(big), None))
+                kind = kind.select(np.setdiff1d(np.arange(size), big))
+            parts.append(_Part(kind, accel.build(*kind.bounds())))
+        # Brute-force parts first: their hits then bound the tree traversals.
+        self.parts = sorted(parts, key=lambda part: part.bvh is not None)
+        for number, part in enumerate(self.parts):
+            self.part_of[part.kind.ids] = number
+            self.local_of[part.kind.ids] = np.arange(len(part.kind.ids))
 
     # ----------------------------------------------------------------------------------
 
@@ -113,36 +114,50 @@ class Geometry:
         ----------
         origins : (3, N) or (3, 1) float
         directions : (3, N) float
+            Unit directions.
         t_min, t_max : (N,) float or float
 
         Returns
         -------
         Hits
+
+        Notes
+        -----
+        A BVH yields, per ray, the leaves whose boxes it meets. They are tested in
+        two rounds: first each ray's nearest-entered leaf, then only the leaves the
+        ray enters before the nearest hit found so far (front to back, without a
+        per-ray loop).
         """
         n = directions.shape[1]
-        best_t = np.full(n, np.inf, dtype=self.dtype)
-        best_prim = np.full(n, NO_HIT, dtype=np.intp)
         t_min, t_max = self._segments(t_min, t_max, n)
-        reach = t_max.copy()  # min(t_max, nearest hit so far): farther boxes are skipped
-        for part, prims, rays in self._work(origins, directions, t_min, t_max, reach):
-            for chunk in _chunks(rays, len(prims)):
-                t = part.kind.intersect(
-                    prims,
-                    _take(origins, chunk),
-                    directions[:, chunk],
-                    t_min[chunk],
-                    t_max[chunk],
-                )
-                # The nearest within the group; argmin takes the first, lowest id.
-                j = np.argmin(t, axis=0)
-                t_group = np.take_along_axis(t, j[None], axis=0)[0]
-                prim_group = prims[j] + part.offset
-                old_t, old_prim = best_t[chunk], best_prim[chunk]
-                better = (t_group < old_t) | ((t_group == old_t) & (prim_group < old_prim))
-                best_t[chunk] = np.where(better, t_group, old_t)
-                best_prim[chunk] = np.where(better, prim_group, old_prim)
-                reach[chunk] = np.minimum(reach[chunk], t_group)
-        return Hits(best_t, best_prim)
+        best = _Nearest(n, self.dtype)
+        inverse = None
+        for part in self.parts:
+            if part.bvh is None:
+                for rays in _chunks(n, len(part.kind.ids)):
+                    t = part.kind.intersect_all(
+                        _take(origins, rays), directions[:, rays], t_min[rays], t_max[rays]
+                    )
+                    j = np.argmin(t, axis=0)  # the first of equal distances: the lowest id
+                    best.merge(rays, np.take_along_axis(t, j[None], axis=0)[0], part.kind.ids[j])
+                continue
+            if inverse is None:
+                inverse = accel.safe_inverse(directions)
+            pairs = accel.traverse(part.bvh, origins, inverse, t_min, np.minimum(t_max, best.t))
+            # Round one: each ray's nearest-entered leaf (or leaves, on a tie).
+            nearest_enter = np.full(n, np.inf, dtype=self.dtype)
+            np.minimum.at(nearest_enter, pairs.ray, pairs.enter)
+            first = pairs.enter == nearest_enter[pairs.ray]
+            self._nearest_in_leaves(
+                part, pairs.ray[first], pairs.leaf[first], origins, directions, t_min, t_max, best
+            )
+            # Round two: the other leaves, where entered before the nearest hit so far.
+            later = np.flatnonzero(~first)
+            later = later[pairs.enter[later] <= best.t[pairs.ray[later]]]
+            self._nearest_in_leaves(
+                part, pairs.ray[later], pairs.leaf[later], origins, directions, t_min, t_max, best
+            )
+        return Hits(best.t, best.prim)
 
     def occluded(
         self,
@@ -157,6 +172,7 @@ class Geometry:
         ----------
         origins : (3, N) or (3, 1) float
         directions : (3, N) float
+            Unit directions.
         t_min, t_max : (N,) float or float
 
         Returns
@@ -164,24 +180,26 @@ class Geometry:
         (N,) bool
         """
         n = directions.shape[1]
-        blocked = np.zeros(n, dtype=bool)
         t_min, t_max = self._segments(t_min, t_max, n)
-        # A blocked ray needs no further tests: its t_max drops to -inf, which the
-        # box tests reject.
-        reach = t_max.copy()
-        for part, prims, rays in self._work(origins, directions, t_min, reach, reach):
-            rays = rays[~blocked[rays]]
-            for chunk in _chunks(rays, len(prims)):
-                t = part.kind.intersect(
-                    prims,
-                    _take(origins, chunk),
-                    directions[:, chunk],
-                    t_min[chunk],
-                    t_max[chunk],
-                )
-                hit = np.isfinite(t).any(axis=0)
-                blocked[chunk[hit]] = True
-                reach[chunk[hit]] = -np.inf
+        blocked = np.zeros(n, dtype=bool)
+        for part in self.parts:
+            # Rays already blocked by an earlier kind need no further tests.
+            live = np.flatnonzero(~blocked)
+            if not live.size:
+                break
+            o, d = _take(origins, live), directions[:, live]
+            lo, hi = t_min[live], t_max[live]
+            if part.bvh is None:
+                for rays in _chunks(len(live), len(part.kind.ids)):
+                    t = part.kind.intersect_all(_take(o, rays), d[:, rays], lo[rays], hi[rays])
+                    blocked[live[rays][np.isfinite(t).any(axis=0)]] = True
+                continue
+            pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
+            all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
+            for tests in _chunks(len(all_rays)):
+                ray, prim = all_rays[tests], all_prims[tests]
+                t = part.kind.intersect_pairs(prim, _take(o, ray), d[:, ray], lo[ray], hi[ray])
+                blocked[live[ray[np.isfinite(t)]]] = True
         return blocked
 
     def surface(self, origins: NDArray, directions: NDArray, hits: Hits) -> Surface:
@@ -202,13 +220,16 @@ class Geometry:
         point = np.empty((3, n), dtype=self.dtype)
         normal = np.empty((3, n), dtype=self.dtype)
         band = np.empty(n, dtype=self.dtype)
-        for part in self.parts:
-            local = hits.prim - part.offset
-            mine = np.flatnonzero((local >= 0) & (local < part.kind.count))
+        part_of = self.part_of[hits.prim]
+        for number, part in enumerate(self.parts):
+            mine = np.flatnonzero(part_of == number)
             if not mine.size:
                 continue
             s = part.kind.surface(
-                local[mine], _take(origins, mine), directions[:, mine], hits.t[mine]
+                self.local_of[hits.prim[mine]],
+                _take(origins, mine),
+                directions[:, mine],
+                hits.t[mine],
             )
             point[:, mine], normal[:, mine], band[mine] = s.point, s.normal, s.band
         return Surface(point=point, normal=normal, band=band)
@@ -218,52 +239,82 @@ class Geometry:
     def _segments(self, t_min, t_max, n):
         return (
             np.broadcast_to(np.asarray(t_min, dtype=self.dtype), (n,)),
-            np.broadcast_to(np.asarray(t_max, dtype=self.dtype), (n,)).copy(),
+            np.broadcast_to(np.asarray(t_max, dtype=self.dtype), (n,)),
         )
 
-    def _work(self, origins, directions, t_min, t_max, reach):
-        """Yield ``(part, prims, rays)``: rays that may hit a group of primitives.
-
-        ``reach`` is read at every step (the nearest hit so far, or -inf for a
-        blocked shadow ray), so rays drop out of far boxes as hits are found.
-        """
-        everything = np.arange(directions.shape[1])
-        inverse = None
-        for part in self.parts:
-            if part.bvh is None:
-                for group in part.groups:
-                    yield part, group, everything
-                continue
-            if inverse is None:
-                inverse = accel.safe_inverse(directions)
-            bvh = part.bvh
-            found = accel.candidates(bvh, origins, inverse, t_min, t_max)
-            for i, leaf in enumerate(found.leaves):
-                rays = found.rays[found.offsets[i] : found.offsets[i + 1]]
-                _, hit = accel.ray_slab(
-                    bvh.lo[leaf],
-                    bvh.hi[leaf],
-                    _take(origins, rays),
-                    inverse[:, rays],
-                    t_min[rays],
-                    reach[rays],
-                )
-                rays = rays[hit]
-                if rays.size:
-                    start = bvh.start[leaf]
-                    yield part, bvh.order[start : start + bvh.count[leaf]], rays
+    @staticmethod
+    def _nearest_in_leaves(part, ray, leaf, origins, directions, t_min, t_max, best) -> None:
+        """Test (ray, leaf) pairs and keep each ray's nearest hit among them."""
+        if not ray.size:
+            return
+        ray, prim = _expand(part.bvh, ray, leaf)
+        t = np.empty(len(ray), dtype=best.t.dtype)
+        for tests in _chunks(len(ray)):
+            r = ray[tests]
+            t[tests] = part.kind.intersect_pairs(
+                prim[tests], _take(origins, r), directions[:, r], t_min[r], t_max[r]
+            )
+        # Scatter each ray's nearest distance, then its lowest id at that distance.
+        n = len(best.t)
+        t_near = np.full(n, np.inf, dtype=t.dtype)
+        np.minimum.at(t_near, ray, t)
+        at_nearest = np.isfinite(t) & (t == t_near[ray])
+        id_near = np.full(n, np.iinfo(np.intp).max, dtype=np.intp)
+        np.minimum.at(id_near, ray[at_nearest], part.kind.ids[prim[at_nearest]])
+        found = np.flatnonzero(np.isfinite(t_near))
+        best.merge(found, t_near[found], id_near[found])
 
 
-def _take(origins: NDArray, rays: NDArray) -> NDArray:
+class _Nearest:
+    """The nearest hit found so far for each ray of a batch."""
+
+    def __init__(self, n: int, dtype) -> None:
+        self.t = np.full(n, np.inf, dtype=dtype)
+        self.prim = np.full(n, NO_HIT, dtype=np.intp)
+
+    def merge(self, rays: NDArray, t: NDArray, prim: NDArray) -> None:
+        """Take the candidates that are nearer, or as near with a lower id."""
+        old_t, old_prim = self.t[rays], self.prim[rays]
+        better = (t < old_t) | ((t == old_t) & (prim < old_prim) & np.isfinite(t))
+        self.t[rays] = np.where(better, t, old_t)
+        self.prim[rays] = np.where(better, prim, old_prim)
+
+
+def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
+    """Primitives so large that most rays would test them anyway, at most BVH_THRESHOLD.
+
+    Those whose box has more than 1/16 of the surface area of the box of all of
+    them: the course's radius-1e5 wall spheres, or a huge floor sphere. In a tree
+    they sit near the root, every ray visits them, and their boxes tell nothing;
+    tested densely beside the tree they cost no box tests, and their hits bound
+    the traversal of everything else.
+    """
+    area = accel.box_area(lo, hi)
+    total = accel.box_area(lo.min(axis=0), hi.max(axis=0))
+    big = np.flatnonzero(area > total / 16)
+    return big if len(big) <= BVH_THRESHOLD else np.zeros(0, dtype=np.intp)
+
+
+def _expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArray]:
+    """(ray, leaf) pairs to (ray, primitive) tests, in the same order."""
+    prims = bvh.leaf_prims[leaf]  # (P, leaf_size), padded with -1
+    real = prims >= 0
+    return np.broadcast_to(ray[:, None], prims.shape)[real], prims[real]
+
+
+def _chunks(n: int, per_item: int = 1):
+    """Consecutive slices of ``range(n)`` of about ``CHUNK_ELEMENTS / per_item`` items."""
+    step = max(1, CHUNK_ELEMENTS // max(per_item, 1))
+    if n <= step:
+        yield slice(0, n)
+        return
+    for start in range(0, n, step):
+        yield slice(start, min(start + step, n))
+
+
+def _take(origins: NDArray, rays) -> NDArray:
     """The origins of some rays; a shared ``(3, 1)`` origin stays shared."""
     return origins if origins.shape[1] == 1 else origins[:, rays]
-
-
-def _chunks(rays: NDArray, group_size: int):
-    """Split ray indices so that (group x chunk) stays within ``CHUNK_ELEMENTS``."""
-    step = max(1, CHUNK_ELEMENTS // max(group_size, 1))
-    for s in range(0, len(rays), step):
-        yield rays[s : s + step]
 
 
 # --------------------------------------------------------------------------------------

@@ -92,7 +92,7 @@ def point(
     --------
     >>> s = point(np.zeros(3), np.ones(3), 2.0, 0.0, np.array([[3.0], [4.0], [0.0]]))
     >>> s.to_light.ravel().tolist(), s.intensity.ravel().tolist()
-    ([-0.6, -0.8, -0.0], [0.04, 0.04, 0.04])
+    ([-0.6, -0.8, 0.0], [0.04, 0.04, 0.04])
     """
     dtype = points.dtype
     light = np.asarray(position, dtype=dtype)[:, None]

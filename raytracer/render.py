@@ -38,6 +38,9 @@ DEFAULT_MEMORY = 256 * 2**20
 BYTES_PER_RAY = 1200
 # Fewer rays than this per tile and the per-pass overhead of NumPy calls shows.
 MIN_TILE_RAYS = 1 << 14
+# More than this and the arrays of one pass no longer stay in cache: 16k-64k rays
+# per pass ran fastest on this project's machines (DESIGN.md).
+MAX_TILE_RAYS = 1 << 15
 
 
 @dataclass
@@ -252,7 +255,7 @@ def tile_grid(settings: Settings, *, memory: int | None = None, workers: int = 1
     budget = DEFAULT_MEMORY if memory is None else int(memory)
     spp = settings.spp
     total = settings.width * settings.height * spp
-    rays = max(MIN_TILE_RAYS, budget // BYTES_PER_RAY)
+    rays = max(MIN_TILE_RAYS, min(MAX_TILE_RAYS, budget // BYTES_PER_RAY))
     if workers > 1:
         rays = min(rays, max(MIN_TILE_RAYS, total // (4 * workers)))
     side = max(1, math.isqrt(max(1, rays // spp)))

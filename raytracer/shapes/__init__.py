@@ -1,70 +1,168 @@
 """Primitive kinds: each one a set of arrays and the math of rays against it.
 
-A kind offers the same four things, so that the acceleration structure and the
-tracer can treat spheres and triangles alike:
+A kind offers the same few things, so that the acceleration structure and the
+tracer treat spheres, ellipsoids and triangles alike:
 
-* ``count`` and ``bounds()`` -> ``(lo, hi)``, ``(P, 3)`` boxes for the BVH;
-* ``intersect(prims, origins, directions, t_min, t_max)`` -> ``(L, N)`` hit
-  distances of N rays on the L primitives ``prims`` (``inf`` where no hit);
-* ``surface(prims, origins, directions, t)`` -> :class:`~raytracer.shapes.spheres.Surface`
-  of N rays on the primitive each hit;
-* ``material``: ``(P,)`` material ids.
+* ``ids``: ``(P,)`` global primitive ids (ascending), and ``material``: ``(P,)``;
+* ``bounds()`` -> ``(lo, hi)``, ``(P, 3)`` boxes for the BVH;
+* ``intersect_all(origins, directions, t_min, t_max)`` -> ``(P, N)`` hit
+  distances of N rays on every primitive of the kind (``inf`` where no hit);
+* ``intersect_pairs(prims, origins, directions, t_min, t_max)`` -> ``(M,)`` hit
+  distances of M (primitive, ray) pairs, the rays' arrays given per pair;
+* ``surface(prims, origins, directions, t)`` -> :class:`Surface` of N rays on
+  the primitive each hit;
+* ``select(which)``: the primitives at some local indices, as a kind of their own.
+
+Global ids number the world's spheres first (in world order), then its triangles.
+Sphere instances whose transform is a rotation times a uniform scale are round
+and take the fast world-space path; the others are ellipsoids.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.shapes import spheres
-from raytracer.shapes.spheres import Surface
-from raytracer.world import SphereSet
+from raytracer.shapes import ellipsoids, spheres
+from raytracer.shapes.common import Surface
+from raytracer.world import World
 
-__all__ = ["SphereShapes", "Surface"]
+__all__ = ["Ellipsoids", "RoundSpheres", "Surface", "kinds_of"]
 
 
 @dataclass(frozen=True)
-class SphereShapes:
-    """Spheres (ellipsoids) as a primitive kind; see :mod:`raytracer.shapes.spheres`."""
+class RoundSpheres:
+    """Spheres given by centre and radius; see :mod:`raytracer.shapes.spheres`."""
 
-    spheres: SphereSet
-
-    @property
-    def count(self) -> int:
-        """Number of spheres."""
-        return self.spheres.count
-
-    @property
-    def material(self) -> NDArray:
-        """Material id per sphere, ``(S,)``."""
-        return self.spheres.material
+    ids: NDArray
+    center: NDArray  # (3, P), component-major for fast gathers
+    radius: NDArray  # (P,)
+    material: NDArray
 
     def bounds(self) -> tuple[NDArray, NDArray]:
-        """Boxes ``(lo, hi)``, each ``(S, 3)``."""
-        return self.spheres.bounds()
+        """Boxes ``(lo, hi)``, each ``(P, 3)``."""
+        c, r = self.center.T, self.radius[:, None]
+        return c - r, c + r
 
-    def intersect(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(L, N)`` of the rays on spheres ``prims`` (slice or ``(L,)``)."""
+    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(P, N)`` of N rays on every sphere."""
         return spheres.intersect(
-            self.spheres.object_from_world[prims], origins, directions, t_min, t_max
+            self.center[:, :, None], self.radius[:, None], origins, directions, t_min, t_max
         )
 
-    def surface(self, prims: NDArray, origins, directions, t: NDArray) -> Surface:
+    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(M,)`` of M (sphere, ray) pairs."""
+        c = self.center
+        center = np.stack([c[0].take(prims), c[1].take(prims), c[2].take(prims)])
+        return spheres.intersect(center, self.radius.take(prims), origins, directions, t_min, t_max)
+
+    def select(self, which: NDArray) -> RoundSpheres:
+        """The spheres at local indices ``which`` as a kind of their own."""
+        return RoundSpheres(
+            self.ids[which], self.center[:, which], self.radius[which], self.material[which]
+        )
+
+    def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the sphere each hit."""
-        s = self.spheres
-        return spheres.surface(
-            s.world_from_object[prims], s.object_from_world[prims], origins, directions, t
+        return spheres.surface(self.center[:, prims], self.radius[prims], origins, directions, t)
+
+
+@dataclass(frozen=True)
+class Ellipsoids:
+    """Unit spheres under general affine maps; see :mod:`raytracer.shapes.ellipsoids`."""
+
+    ids: NDArray
+    world_from_object: NDArray  # (P, 3, 4)
+    object_from_world: NDArray  # (P, 3, 4)
+    material: NDArray
+
+    def bounds(self) -> tuple[NDArray, NDArray]:
+        """Tight boxes ``(lo, hi)``: the half extent along axis i is ``|row_i(L)|``."""
+        centre = self.world_from_object[:, :, 3]
+        half = np.sqrt(np.sum(self.world_from_object[:, :, :3] ** 2, axis=2))
+        return centre - half, centre + half
+
+    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(P, N)`` of N rays on every ellipsoid."""
+        return ellipsoids.intersect(
+            self.object_from_world[:, None], origins, directions, t_min, t_max
+        )
+
+    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(M,)`` of M (ellipsoid, ray) pairs."""
+        return ellipsoids.intersect(
+            self.object_from_world[prims], origins, directions, t_min, t_max
+        )
+
+    def select(self, which: NDArray) -> Ellipsoids:
+        """The ellipsoids at local indices ``which`` as a kind of their own."""
+        return Ellipsoids(
+            self.ids[which],
+            self.world_from_object[which],
+            self.object_from_world[which],
+            self.material[which],
+        )
+
+    def surface(self, prims, origins, directions, t) -> Surface:
+        """Hit points, normals and bands of rays on the ellipsoid each hit."""
+        return ellipsoids.surface(
+            self.world_from_object[prims],
+            self.object_from_world[prims],
+            origins,
+            directions,
+            t,
         )
 
 
-def kinds_of(world) -> list:
-    """The primitive kinds a world holds, spheres first, empty kinds left out."""
+def round_spheres(linear: NDArray) -> tuple[NDArray, NDArray]:
+    """Which ``(S, 3, 3)`` linear maps are a rotation times a uniform scale, and the scale.
+
+    ``L^T L = r^2 I`` exactly for such maps; rounding in the rotation leaves a
+    residual of a few ulps of ``r^2``, which is allowed (8 ulps). Mirror images
+    (a negative scale) count too: the set of points is the same sphere.
+
+    Returns
+    -------
+    round : (S,) bool
+    radius : (S,) float
+    """
+    gram = np.einsum("sji,sjk->sik", linear, linear)
+    r2 = np.trace(gram, axis1=1, axis2=2) / 3
+    residual = np.abs(gram - r2[:, None, None] * np.eye(3)).max(axis=(1, 2))
+    eps = np.finfo(linear.dtype).eps
+    return residual <= 8 * eps * r2, np.sqrt(r2)
+
+
+def kinds_of(world: World) -> list:
+    """The primitive kinds a world holds, empty kinds left out."""
     out = []
-    if world.spheres.count:
-        out.append(SphereShapes(world.spheres))
+    s = world.spheres
+    if s.count:
+        is_round, radius = round_spheres(s.world_from_object[:, :, :3])
+        ids = np.arange(s.count)
+        if is_round.any():
+            out.append(
+                RoundSpheres(
+                    ids=ids[is_round],
+                    center=np.ascontiguousarray(s.world_from_object[is_round, :, 3].T),
+                    radius=radius[is_round],
+                    material=s.material[is_round],
+                )
+            )
+        if not is_round.all():
+            e = ~is_round
+            out.append(
+                Ellipsoids(
+                    ids=ids[e],
+                    world_from_object=s.world_from_object[e],
+                    object_from_world=s.object_from_world[e],
+                    material=s.material[e],
+                )
+            )
     if world.triangles.count:
         from raytracer.shapes.triangles import TriangleShapes
 
-        out.append(TriangleShapes(world.triangles))
+        out.append(TriangleShapes.from_world(world.triangles, first_id=s.count))
     return out

@@ -1,6 +1,7 @@
-"""Ray-sphere intersection in object space, robust to scale, distance and tangency.
+"""Ray-ellipsoid intersection in object space, robust to scale, distance and tangency.
 
-Every sphere is the unit sphere under an affine map, so a world ray
+An ellipsoid is the unit sphere under an affine map (a sphere instance whose
+transform is not a rotation times a uniform scale), so a world ray
 ``o + t d`` is carried into the sphere's frame as ``o' + t d'`` (the same ``t``:
 affine maps keep the parameter) and solved against ``|x| = 1`` there. The object
 space direction ``d'`` is not unit length; nothing below assumes it is.
@@ -19,18 +20,11 @@ Numerics (ROBUSTNESS.md sections 1.1-1.3, 3.7):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import vecmath
-
-
-def gamma(n: int, dtype: np.dtype) -> float:
-    """Pbrt's ``gamma_n = n u / (1 - n u)``: the relative error of ``n`` roundings."""
-    u = float(np.finfo(dtype).eps) / 2
-    return n * u / (1 - n * u)
+from raytracer.shapes.common import Surface, gamma, nearest_root
 
 
 def intersect(
@@ -40,23 +34,27 @@ def intersect(
     t_min: NDArray | float,
     t_max: NDArray | float,
 ) -> NDArray:
-    """Nearest hit distance of every ray on every sphere of a set.
+    """Nearest hit distance of rays on ellipsoids, for every broadcast combination.
+
+    The matrices' leading axes broadcast against the rays' trailing ones: give
+    ``(L, 1, 3, 4)`` with ``origins (3, N)`` for every ellipsoid against every
+    ray, or ``(M, 3, 4)`` with ``(3, M)`` for M (ellipsoid, ray) pairs.
 
     Parameters
     ----------
-    object_from_world : (L, 3, 4) float
-        Maps from world space to each sphere's unit-sphere frame.
-    origins : (3, N) or (3, 1) float
-        Ray origins; ``(3, 1)`` when all rays share one (camera rays).
-    directions : (3, N) float
+    object_from_world : (..., 3, 4) float
+        Maps from world space to each ellipsoid's unit-sphere frame.
+    origins : (3, ...) float
+        Ray origins (a ``(3, 1)`` origin is shared by every ray).
+    directions : (3, ...) float
         Ray directions, any non-zero length.
-    t_min, t_max : (N,) float or float
+    t_min, t_max : (...) float or float
         Only roots with ``t_min < t < t_max`` count.
 
     Returns
     -------
-    t : (L, N) float
-        The smallest root in range for each sphere and ray; ``inf`` where none.
+    t : (...) float
+        The smallest root in range; ``inf`` where none.
 
     Notes
     -----
@@ -68,15 +66,14 @@ def intersect(
 
     Examples
     --------
-    >>> unit = np.eye(3, 4)[None]  # the unit sphere at the origin
+    >>> unit = np.eye(3, 4)[None, None]  # the unit sphere at the origin
     >>> o = np.array([[0.0], [0.0], [5.0]])
     >>> d = np.array([[0.0], [0.0], [-1.0]])
     >>> intersect(unit, o, d, 0.0, np.inf).tolist()
     [[4.0]]
     """
-    m = object_from_world[:, None]  # (L, 1, 3, 4): broadcasts against the rays
-    o = vecmath.transform_points(m, origins)  # (3, L, N) or (3, L, 1)
-    d = vecmath.transform_vectors(m, directions)  # (3, L, N)
+    o = vecmath.transform_points(object_from_world, origins)
+    d = vecmath.transform_vectors(object_from_world, directions)
 
     a = vecmath.dot(d, d)
     b = vecmath.dot(o, d)
@@ -91,36 +88,7 @@ def intersect(
 
     root = np.sqrt(np.maximum(a * disc, 0.0))
     q = -(b + np.copysign(root, b))
-    # q = 0 only for a tangent ray whose closest point is the origin: both roots 0.
-    far = np.divide(q, a, out=np.zeros_like(a), where=valid)
-    near = np.divide(c, q, out=far.copy(), where=valid & (q != 0))
-    t_lo = np.minimum(near, far)
-    t_hi = np.maximum(near, far)
-
-    t = np.where(t_lo > t_min, t_lo, t_hi)
-    valid &= (t > t_min) & (t < t_max)
-    return np.where(valid, t, np.inf)
-
-
-@dataclass(frozen=True)
-class Surface:
-    """What shading and spawned rays need to know about hit points.
-
-    Attributes
-    ----------
-    point : (3, N) float
-        World-space hit points.
-    normal : (3, N) float
-        Unit outward normals (not yet turned to face the ray).
-    band : (N,) float
-        How far a spawned ray's origin must move along the normal to be certainly
-        off the surface: a bound on the point's rounding error, projected on the
-        normal, with a factor of two to spare. A world-space distance.
-    """
-
-    point: NDArray
-    normal: NDArray
-    band: NDArray
+    return nearest_root(q, c, a, valid, t_min, t_max)
 
 
 def surface(
