@@ -1,0 +1,335 @@
+"""Tests of the scalar reference tracer itself, against values computed by hand.
+
+The camera used throughout is at the origin looking down -z with a viewport of half-width 1
+at distance 1, so that with an odd image size the centre sample of the centre pixel travels
+exactly along -z and hits a sphere at (0, 0, -5) on its pole (0, 0, -4), where the normal is
++z. Scenes are written inline and parsed with the project's parser.
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reference_tracer import instance_matrix, render_reference, trace_reference
+
+from raytracer.scene import load_scene, parse_scene
+from raytracer.scene.model import Transform
+
+CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
+C = np.array([0.2, 0.5, 0.8])
+
+
+def scene(materials, body, extra=""):
+    """A scene: a camera at the origin, the given definitions, one group ``g`` rendered."""
+    text = f"{materials}\n{CAMERA}\n{extra}\n(G g (I c cam)\n{body})\n(Render g)\n"
+    return parse_scene(text)
+
+
+def mat(name="m", **coefficients):
+    """A material of colour C; coefficients not given are 0, ``mr`` included."""
+    values = {"ma": 0, "ml": 0, "ms": 0, "msp": 0, "msm": 0, "mr": 0} | coefficients
+    subs = " ".join(f"({k} {v})" for k, v in values.items())
+    return f"(Material {name} (color {C[0]} {C[1]} {C[2]}) {subs})"
+
+
+def centre(s, **kwargs):
+    """The centre pixel of a 3x3 render with one sample per pixel."""
+    return render_reference(s, size=(3, 3), spp=1, **kwargs)[1, 1]
+
+
+AMBIENT = "(Light amb (type 0) (color .5 .6 .7))"
+A = np.array([0.5, 0.6, 0.7])
+HEAD_ON = "(Light sun (type 1) (color .9 .8 .7))"  # travels along -z: l = +z
+I_SUN = np.array([0.9, 0.8, 0.7])
+BALL = "(Sphere ball (material m))"
+
+
+# --------------------------------------------------------------------------
+# Transforms
+
+
+def test_transforms_compose_first_listed_first():
+    scale = Transform("S", (2.0, 2.0, 2.0), None)
+    move = Transform("T", (1.0, 0.0, 0.0), None)
+    # Scale, then translate: the origin lands on (1, 0, 0), (1, 0, 0) on (3, 0, 0).
+    m = instance_matrix((scale, move))
+    assert m @ [0, 0, 0, 1] == pytest.approx([1, 0, 0, 1])
+    assert m @ [1, 0, 0, 1] == pytest.approx([3, 0, 0, 1])
+
+
+def test_rotation_is_counter_clockwise_about_its_axis():
+    quarter = instance_matrix((Transform("R", (90.0, 0.0, 0.0, 1.0), None),))
+    assert quarter[:3, :3] @ [1, 0, 0] == pytest.approx([0, 1, 0], abs=1e-15)
+    # A third of a turn about (1, 1, 1) (not unit: it is normalised) cycles x -> y -> z.
+    third = instance_matrix((Transform("R", (120.0, 1.0, 1.0, 1.0), None),))
+    assert third[:3, :3] @ [1, 0, 0] == pytest.approx([0, 1, 0], abs=1e-15)
+    assert third[:3, :3] @ [0, 1, 0] == pytest.approx([0, 0, 1], abs=1e-15)
+
+
+# --------------------------------------------------------------------------
+# Ambient, film orientation
+
+
+def test_ambient_only_sphere_straight_ahead():
+    s = scene(mat(ma=0.7) + BALL, "(I b ball (T 0 0 -5)) (I a amb)", AMBIENT)
+    image = render_reference(s, size=(3, 3), spp=1)
+    assert image.shape == (3, 3, 3)
+    assert image[1, 1] == pytest.approx(0.7 * C * A, rel=1e-15)
+    for corner in (image[0, 0], image[0, 2], image[2, 0], image[2, 2]):
+        assert np.all(corner == 0.0)
+
+
+def test_ambient_lights_add_up():
+    extra = AMBIENT + "(Light amb2 (type 0) (color .1 .1 .1))"
+    s = scene(mat(ma=1) + BALL, "(I b ball (T 0 0 -5)) (I a amb) (I a2 amb2)", extra)
+    assert centre(s) == pytest.approx(C * (A + 0.1), rel=1e-14)
+
+
+def test_row_zero_is_the_top_and_column_zero_the_left():
+    # The centre sample of pixel (x=1, y=0) passes through (0, 2/3, -1), so through (0, 10/3, -5);
+    # that of pixel (x=0, y=1) through (-10/3, 0, -5).
+    body = "(I up ball (S .5 .5 .5) (T 0 {10/3} -5)) (I left ball (S .2 .2 .2) (T {-10/3} 0 -5))"
+    s = scene(mat(ma=1) + BALL, body + "(I a amb)", AMBIENT)
+    lit = np.any(render_reference(s, size=(3, 3), spp=1) > 0, axis=2)
+    assert lit.tolist() == [[False, True, False], [True, False, False], [False, False, False]]
+
+
+def test_pixel_is_the_plain_mean_of_its_samples():
+    # With 2x2 samples over a 1x1 image, the samples sit at u, v in {1/4, 3/4}, through
+    # (+-0.5, +-0.5, -1). A small sphere on one of those rays fills one sample in four.
+    body = "(I b ball (S .1 .1 .1) (T -2.5 2.5 -5)) (I a amb)"
+    s = scene(mat(ma=1) + BALL, body, AMBIENT)
+    pixel = render_reference(s, size=(1, 1), spp=4)[0, 0]
+    hit = trace_reference(s, [0, 0, 0], [-0.5, 0.5, -1])
+    assert hit == pytest.approx(C * A)
+    assert pixel == pytest.approx(C * A / 4, rel=1e-15)
+    with pytest.raises(ValueError, match="perfect square"):
+        render_reference(s, size=(1, 1), spp=2)
+
+
+# --------------------------------------------------------------------------
+# Directional and point lights
+
+
+def test_directional_head_on_gives_the_lambert_term():
+    s = scene(mat(ml=0.6) + BALL, "(I b ball (T 0 0 -5)) (I l sun)", HEAD_ON)
+    assert centre(s) == pytest.approx(0.6 * C * I_SUN, rel=1e-15)
+
+
+def test_directional_light_ignores_translation():
+    # The direction is M applied to a vector (w = 0): moving the light changes nothing.
+    s = scene(mat(ml=0.6) + BALL, "(I b ball (T 0 0 -5)) (I l sun (T 3 -7 2))", HEAD_ON)
+    assert centre(s) == pytest.approx(0.6 * C * I_SUN, rel=1e-15)
+
+
+def test_rotated_directional_light_and_cosine():
+    # R about +y by asin(.6) turns (0, 0, -1) into (-.6, 0, -.8): l = (.6, 0, .8), n.l = .8.
+    s = scene(mat(ml=1) + BALL, "(I b ball (T 0 0 -5)) (I l sun (R {asin(.6)/dgr} 0 1 0))", HEAD_ON)
+    assert centre(s) == pytest.approx(0.8 * C * I_SUN, rel=1e-14)
+
+
+def test_point_light_with_falloff_and_deaddistance():
+    # Light at (3, 0, 0): from the pole (0, 0, -4) it is 5 away along (.6, 0, .8).
+    extra = "(Light bulb (type 2) (color 2 3 4) (falloff 2) (deaddistance .5))"
+    s = scene(mat(ml=0.5) + BALL, "(I b ball (T 0 0 -5)) (I l bulb (T 3 0 0))", extra)
+    intensity = np.array([2.0, 3.0, 4.0]) / (5 + 0.5) ** 2
+    assert centre(s) == pytest.approx(0.5 * C * intensity * 0.8, rel=1e-14)
+
+
+def test_light_behind_the_surface_contributes_nothing():
+    extra = "(Light bulb (type 2) (color 1 1 1) (falloff 0))"
+    s = scene(mat(ml=1, ms=1) + BALL, "(I b ball (T 0 0 -5)) (I l bulb (T 0 0 -10))", extra)
+    assert np.all(centre(s) == 0.0)
+
+
+def test_light_inside_a_sphere_seen_from_outside_contributes_nothing():
+    # From the pole, l = -n: n.l <= 0 (and the sphere's own surface, which the shadow ray
+    # crosses at once) keep the negative Lambert term and the highlight out.
+    extra = "(Light bulb (type 2) (color 1 1 1) (falloff 0))"
+    s = scene(mat(ml=1, ms=1) + BALL, "(I b ball (T 0 0 -5)) (I l bulb (T 0 0 -5))", extra)
+    assert np.all(centre(s) == 0.0)
+
+
+def test_spot_light_contributes_nothing():
+    extra = "(Light spot (type 3) (color 1 1 1))"
+    s = scene(mat(ml=1, ms=1) + BALL, "(I b ball (T 0 0 -5)) (I l spot)", extra)
+    assert np.all(centre(s) == 0.0)
+
+
+# --------------------------------------------------------------------------
+# Specular
+
+
+def test_specular_peak_when_mirror_direction_and_view_align():
+    # At the pole with l = +z, r = +z and -r.u = 1: the highlight is ms S I for any msp.
+    s = scene(mat(ms=0.4, msp=50, msm=0.25) + BALL, "(I b ball (T 0 0 -5)) (I l sun)", HEAD_ON)
+    S = 0.25 * C + 0.75
+    assert centre(s) == pytest.approx(0.4 * S * I_SUN, rel=1e-15)
+
+
+def test_metallic_highlight_takes_the_object_colour():
+    s = scene(mat(ms=1, msp=3, msm=1) + BALL, "(I b ball (T 0 0 -5)) (I l sun)", HEAD_ON)
+    assert centre(s) == pytest.approx(C * I_SUN, rel=1e-15)
+
+
+@pytest.mark.parametrize("msp", [0, 1])
+def test_zero_exponent_gives_a_flat_highlight_over_the_lit_side(msp):
+    # Aim at the point whose normal is 60 degrees from +z: n.l = 1/2 (lit), while the mirror
+    # direction r = (sin 120, 0, cos 120) points away from the eye, so -r.u < 0 there:
+    # max(-r.u, 0) = 0 and 0^0 = 1 gives the full ms S I, 0^1 gives nothing.
+    s = scene(mat(ml=0.3, ms=0.5, msp=msp) + BALL, "(I b ball (T 0 0 -5)) (I l sun)", HEAD_ON)
+    p = np.array([math.sin(math.pi / 3), 0.0, -5 + math.cos(math.pi / 3)])
+    expected = 0.3 * C * I_SUN * 0.5 + (0.5 * I_SUN if msp == 0 else 0.0)
+    assert trace_reference(s, [0, 0, 0], p) == pytest.approx(expected, rel=1e-12)
+
+
+# --------------------------------------------------------------------------
+# Shadows
+
+
+SIDE_BULB = "(Light bulb (type 2) (color 1 1 1) (falloff 0))"
+
+
+def test_shadow_by_a_second_sphere_leaves_only_ambient():
+    # The light at (3, 0, 0); a small sphere half-way along the shadow ray from the pole,
+    # clear of the camera ray along the z axis.
+    body = "(I b ball (T 0 0 -5)) (I o ball (S .3 .3 .3) (T 1.5 0 -2)) (I l bulb (T 3 0 0))"
+    s = scene(mat(ma=1, ml=1) + BALL, body + "(I a amb)", SIDE_BULB + AMBIENT)
+    assert centre(s) == pytest.approx(C * A, rel=1e-15)
+
+
+def test_point_light_is_not_shadowed_by_what_lies_beyond_it():
+    # The same occluder on the far side of the light, on the same line.
+    body = "(I b ball (T 0 0 -5)) (I o ball (S .3 .3 .3) (T 6 0 4)) (I l bulb (T 3 0 0))"
+    s = scene(mat(ml=1) + BALL, body, SIDE_BULB)
+    assert centre(s) == pytest.approx(0.8 * C, rel=1e-14)
+
+
+def test_directional_light_is_shadowed_at_any_distance():
+    # l = (.6, 0, .8): an occluder 100 units up the light's line still shadows the pole.
+    light = "(I l sun (R {asin(.6)/dgr} 0 1 0))"
+    far = "(I o ball (T 60 0 76))"
+    s = scene(mat(ml=1) + BALL, "(I b ball (T 0 0 -5))" + light, HEAD_ON)
+    shadowed = scene(mat(ml=1) + BALL, "(I b ball (T 0 0 -5))" + far + light, HEAD_ON)
+    assert centre(s) == pytest.approx(0.8 * C * I_SUN, rel=1e-14)
+    assert np.all(centre(shadowed) == 0.0)
+
+
+# --------------------------------------------------------------------------
+# Reflection
+
+
+TWO_MIRRORS = (
+    "(Material front (color 1 1 1) (ma .25) (mr .5))"
+    "(Material back (color 1 1 1) (ma .5) (mr .5))"
+    "(Sphere f (material front)) (Sphere k (material back))"
+)
+
+
+def test_one_mirror_bounce_adds_mr_times_the_colour_seen():
+    # The pole's bounce ray goes back along +z, past the eye, onto a sphere behind the camera.
+    materials = mat("m", mr=0.5) + mat("b", ma=0.6) + BALL + "(Sphere behind (material b))"
+    s = scene(materials, "(I f ball (T 0 0 -5)) (I k behind (T 0 0 5)) (I a amb)", AMBIENT)
+    assert centre(s) == pytest.approx(0.5 * 0.6 * C * A, rel=1e-15)
+    assert np.all(centre(s, depth=0) == 0.0)
+
+
+@pytest.mark.parametrize("depth", [0, 1, 2, 3])
+def test_depth_limits_the_number_of_bounces(depth):
+    # Two facing mirrors: colour = a_f + mr (a_k + mr (a_f + ...)), cut after `depth` bounces.
+    s = scene(TWO_MIRRORS, "(I f f (T 0 0 -5)) (I k k (T 0 0 5)) (I a amb)", AMBIENT)
+    expected, ambients = np.zeros(3), [0.25, 0.5, 0.25, 0.5]
+    for bounce in reversed(range(depth + 1)):
+        expected = ambients[bounce] * A + 0.5 * expected
+    assert centre(s, depth=depth) == pytest.approx(expected, rel=1e-14)
+
+
+# --------------------------------------------------------------------------
+# Placement: ellipsoids, inside hits, cameras
+
+
+def test_ellipsoid_normal_uses_the_inverse_transpose():
+    # x^2/4 + y^2 + z^2 = 1, hit from +z at x = 1: p = (1, 0, sqrt(3/4)), n ~ (1/4, 0, sqrt(3/4)).
+    s = scene(mat(ml=1) + BALL, "(I b ball (S 2 1 1)) (I l sun)", HEAD_ON)
+    z = math.sqrt(0.75)
+    cosine = z / math.hypot(0.25, z)
+    assert trace_reference(s, [1, 0, 5], [0, 0, -1]) == pytest.approx(cosine * C * I_SUN)
+
+
+def test_rotated_ellipsoid_normal_is_not_the_inverse_alone():
+    # Scaled, then turned a quarter about +z: x^2 + y^2/4 + z^2 = 1. Hit from +z at y = 1:
+    # p = (0, 1, sqrt(3/4)), n ~ (0, 1/4, sqrt(3/4)). The light travels along -(0, 1, 1).
+    body = "(I b ball (S 2 1 1) (R 90 0 0 1)) (I l sun (R -45 1 0 0))"
+    s = scene(mat(ml=1) + BALL, body, HEAD_ON)
+    z = math.sqrt(0.75)
+    n = np.array([0.0, 0.25, z]) / math.hypot(0.25, z)
+    l = np.array([0.0, 1.0, 1.0]) / math.sqrt(2)  # noqa: E741 - SPEC.md's name
+    assert trace_reference(s, [0, 1, 5], [0, 0, -1]) == pytest.approx((n @ l) * C * I_SUN)
+
+
+def test_hit_from_inside_flips_the_normal():
+    # The eye and a point light at the centre of a big sphere: every hit faces the light.
+    s = scene(mat(ml=1) + BALL, "(I b ball (S 10 10 10)) (I l bulb)", SIDE_BULB)
+    assert centre(s) == pytest.approx(C, rel=1e-14)
+
+
+def test_camera_is_placed_by_its_instance_transform():
+    # Turned a quarter about +y the camera looks along -x; moved to (5, 0, 0) it sees the
+    # sphere at the origin. The other order moves it to (0, 0, -5), looking away.
+    def with_camera(transforms):
+        text = (
+            f"{mat(ma=1)}{BALL}{AMBIENT}{CAMERA}"
+            f"(G rig (I c cam {transforms}))"
+            "(G g (I r rig (T 0 0 0)) (I b ball) (I a amb))(Render g)"
+        )
+        return parse_scene(text)
+
+    assert centre(with_camera("(R 90 0 1 0) (T 5 0 0)")) == pytest.approx(C * A)
+    assert np.all(centre(with_camera("(T 5 0 0) (R 90 0 1 0)")) == 0.0)
+
+
+def test_nested_group_transform_is_parent_times_child():
+    # The child scales the unit sphere by 2, the parent moves it: radius 2 at (0, 0, -5), so
+    # the centre ray hits at z = -3; a point light at the eye makes that distance visible.
+    text = (
+        f"{mat(ml=1)}{BALL}{CAMERA}(Light bulb (type 2) (color 1 1 1) (falloff 1) (deaddistance 0))"
+        "(G inner (I b ball (S 2 2 2)))"
+        "(G g (I c cam) (I l bulb) (I i inner (T 0 0 -5)))(Render g)"
+    )
+    assert centre(parse_scene(text)) == pytest.approx(C / 3, rel=1e-14)
+
+
+def test_last_camera_met_wins():
+    # The second camera, met later in the traversal, looks away from the sphere.
+    text = (
+        f"{mat(ma=1)}{BALL}{AMBIENT}{CAMERA}"
+        "(G g (I c cam) (I b ball (T 0 0 -5)) (I a amb) (I c2 cam (R 180 0 1 0)))(Render g)"
+    )
+    assert np.all(centre(parse_scene(text)) == 0.0)
+
+
+# --------------------------------------------------------------------------
+# Dialects and scope
+
+
+def test_berkeley_light_numbering():
+    # Berkeley: type 0 directional, 3 ambient; ka kd ks for ma ml ms.
+    text = (
+        "(Material m (color .2 .5 .8) (ka .5) (kd .25) (ks 0))"
+        f"{BALL}{CAMERA}"
+        "(Light d (type 0) (color .9 .8 .7)) (Light a (type 3) (color .5 .6 .7))"
+        "(G g (I c cam) (I b ball (T 0 0 -5)) (I dl d) (I al a))(Render g)"
+    )
+    s = parse_scene(text)
+    assert s.dialect == "berkeley"
+    assert centre(s) == pytest.approx(0.5 * C * A + 0.25 * C * I_SUN, rel=1e-15)
+
+
+def test_meshes_are_out_of_scope(tmp_path: Path):
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    path = tmp_path / "mesh.scd"
+    include = '(Include tri "tri.obj" (material m))'
+    path.write_text(f"{mat()}{CAMERA}{include}(G g (I c cam) (I t tri))(Render g)")
+    with pytest.raises(NotImplementedError):
+        render_reference(load_scene(path), size=(1, 1), spp=1)
