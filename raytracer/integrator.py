@@ -101,8 +101,9 @@ class _HitPoints:
     """Compacted hits of one bounce: everything shading needs, per hit."""
 
     point: NDArray  # (3, M)
-    normal: NDArray  # (3, M) unit, facing the incoming ray
-    band: NDArray  # (M,) error band of the point
+    normal: NDArray  # (3, M) unit shading normal, on the incoming ray's side
+    leave: NDArray  # (3, M) unit geometric normal on that side: spawned rays go this way
+    band: NDArray  # (M,) error band of the point along `leave`
     view: NDArray  # (3, M) unit incoming direction
     material: NDArray  # (M,) material id
 
@@ -202,12 +203,15 @@ def _tile_rng(settings: Settings, tile: Tile) -> np.random.Generator:
 def _hit_points(geometry: Geometry, rays: _Rays, hits: Hits) -> _HitPoints:
     surface = geometry.surface(rays.origin, rays.direction, hits)
     # Turn normals to face the incoming ray (SPEC.md: flipped when it arrives from
-    # inside); every spawned ray then leaves on the side the normal points to.
-    inside = vecmath.dot(surface.normal, rays.direction) > 0
-    normal = np.where(inside, -surface.normal, surface.normal)
+    # inside); every spawned ray then leaves on that side of the surface. The
+    # geometric normal decides the side; a smooth shading normal follows it.
+    flip = np.where(vecmath.dot(surface.geometric, rays.direction) > 0, -1.0, 1.0)
+    leave = flip * surface.geometric
+    normal = flip * surface.normal
     return _HitPoints(
         point=surface.point,
         normal=normal,
+        leave=leave,
         band=surface.band,
         view=rays.direction,
         material=geometry.material[hits.prim],
@@ -266,7 +270,7 @@ def _shade(
 def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, lit: NDArray):
     """Whether the shadow ray from each hit in ``lit`` towards the light is blocked."""
     to_light = _columns(light.to_light, lit)
-    origin = lights.offset_origin(at.point[:, lit], at.normal[:, lit], at.band[lit])
+    origin = lights.offset_origin(at.point[:, lit], at.leave[:, lit], at.band[lit])
     reach = light.distance if np.ndim(light.distance) == 0 else light.distance[lit]
     # Hits within the band of the point are the surface it sits on, or another
     # surface through the same point (the seams of the course's wall spheres),
@@ -305,10 +309,9 @@ def _spawn_mirror_rays(world: World, rays: _Rays, at: _HitPoints) -> _Rays:
     """Reflected rays from the hits whose material has ``mr > 0``."""
     mr = world.materials.mr[at.material]
     keep = np.flatnonzero(mr * rays.throughput != 0)
-    normal = at.normal[:, keep]
-    direction, _ = vecmath.safe_normalize(vecmath.reflect(at.view[:, keep], normal))
+    direction, _ = vecmath.safe_normalize(vecmath.reflect(at.view[:, keep], at.normal[:, keep]))
     return _Rays(
-        origin=lights.offset_origin(at.point[:, keep], normal, at.band[keep]),
+        origin=lights.offset_origin(at.point[:, keep], at.leave[:, keep], at.band[keep]),
         direction=direction,
         t_min=at.band[keep],
         throughput=rays.throughput[keep] * mr[keep],

@@ -215,10 +215,13 @@ class Geometry:
         Returns
         -------
         Surface
+            With ``geometric`` always filled in (equal to ``normal`` where the
+            primitive shades with its geometric normal).
         """
         n = directions.shape[1]
         point = np.empty((3, n), dtype=self.dtype)
         normal = np.empty((3, n), dtype=self.dtype)
+        geometric = np.empty((3, n), dtype=self.dtype)
         band = np.empty(n, dtype=self.dtype)
         part_of = self.part_of[hits.prim]
         for number, part in enumerate(self.parts):
@@ -232,7 +235,8 @@ class Geometry:
                 hits.t[mine],
             )
             point[:, mine], normal[:, mine], band[mine] = s.point, s.normal, s.band
-        return Surface(point=point, normal=normal, band=band)
+            geometric[:, mine] = s.normal if s.geometric is None else s.geometric
+        return Surface(point=point, normal=normal, band=band, geometric=geometric)
 
     # ----------------------------------------------------------------------------------
 

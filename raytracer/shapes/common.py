@@ -29,17 +29,22 @@ class Surface:
     point : (3, N) float
         World-space hit points.
     normal : (3, N) float
-        Unit outward normals (not yet turned to face the ray).
+        Unit shading normals, outward (not yet turned to face the ray).
     band : (N,) float
-        How far a spawned ray's origin must move along the normal to be certainly
-        off the surface, in the arithmetic the intersection tests will do: a bound
-        on the point's rounding error projected on the normal, with a factor of
-        two to spare. A world-space distance.
+        How far a spawned ray's origin must move along the geometric normal to be
+        certainly off the surface, in the arithmetic the intersection tests will
+        do: a bound on the point's rounding error projected on that normal, with a
+        factor of two to spare. A world-space distance.
+    geometric : (3, N) float or None
+        Unit geometric normals, on the same side as ``normal``, where they differ
+        from it (smooth-shaded triangles); None where the shading normal is the
+        geometric one. Spawned rays leave along the geometric normal.
     """
 
     point: NDArray
     normal: NDArray
     band: NDArray
+    geometric: NDArray | None = None
 
 
 def nearest_root(
