@@ -78,8 +78,8 @@ def nearest_root(
     >>> nearest_root(q, c, None, np.array([True]), 0.0, np.inf).tolist()
     [2.0]
     """
-    far = q if a is None else np.divide(q, a, out=q, where=valid)
     near = np.divide(c, q, out=np.zeros_like(q), where=valid & (q != 0))
+    far = q if a is None else np.divide(q, a, out=q, where=valid)
     t_lo = np.minimum(near, far)
     t_hi = np.maximum(near, far, out=far)
     # The smaller root if it is in front, else the larger one.
