@@ -160,7 +160,7 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
 SAH_BINS = 16
 # What visiting a node costs, in units of one primitive test: a node visit is two
 # box tests of about twice the cost of a sphere test each (measured, float64).
-SAH_TRAVERSAL_COST = 4.0
+SAH_TRAVERSAL_COST = 1.0
 
 
 def _sah_split(lo: NDArray, hi: NDArray, centroid: NDArray, leaf_size: int) -> NDArray | None:
@@ -258,13 +258,14 @@ class Pairs:
     enter: NDArray
 
 
-# Packets shrink as they descend: 64 consecutive rays near the root (where every
-# packet enters every node anyway), 8 from level 2, single rays from level 4. So
-# coherent rays (camera, shadow) share the box tests of the upper levels, and
-# incoherent ones (mirror bounces off curved surfaces) are not held back by a
-# wide packet lower down, where each ray meets only a few boxes.
-PACKET_SIZES = (64, 8, 1)
-SPLIT_LEVELS = (2, 4)
+# Rays travel in packets of PACKET_SIZE consecutive rays when the packet is
+# coherent: every direction component varies by at most COHERENT_SPREAD across it
+# (camera rays of a pixel block, shadow rays towards one light). Box tests are
+# then shared by the whole packet down to the leaves. Other packets (mirror
+# bounces off curved surfaces) break up into single rays at the root: a wide
+# packet would drag its rays into every box any of them might enter.
+PACKET_SIZE = 64
+COHERENT_SPREAD = 0.2
 
 
 def traverse(
@@ -274,15 +275,15 @@ def traverse(
     t_min: NDArray,
     t_max: NDArray,
     *,
-    packet_sizes: tuple[int, ...] = PACKET_SIZES,
-    split_levels: tuple[int, ...] = SPLIT_LEVELS,
+    packet_size: int = PACKET_SIZE,
+    coherent_spread: float = COHERENT_SPREAD,
 ) -> Pairs:
     """Find every (ray, leaf) pair whose box the ray's segment meets.
 
-    Breadth first over ``(packet, node)`` pairs, one level of the tree per step;
-    packets are split into smaller ones at ``split_levels``. A packet that reaches
-    a leaf is expanded into its rays, and each is slab-tested against the leaf's
-    box on its own, so the result is exact per ray (and conservative).
+    Breadth first over ``(packet, node)`` and ``(ray, node)`` pairs, one level of
+    the tree per step. A packet that reaches a leaf is expanded into its rays,
+    and each is slab-tested against the leaf's box on its own, so the result is
+    exact per ray (and conservative).
 
     Parameters
     ----------
@@ -292,10 +293,10 @@ def traverse(
         :func:`safe_inverse` of the directions.
     t_min, t_max : (N,) float
         The ray segments.
-    packet_sizes : tuple of int
-        Rays per packet, each size a multiple of the next; the last should be 1.
-    split_levels : tuple of int
-        Tree levels at which packets are split into the next size.
+    packet_size : int
+        Rays per packet.
+    coherent_spread : float
+        Largest spread of a unit direction component within a coherent packet.
 
     Returns
     -------
@@ -303,46 +304,58 @@ def traverse(
     """
     n = inverse.shape[1]
     rays = _RayBounds(origins, inverse, t_min, t_max)
-    levels = [_PacketBounds.of(rays, size) if size > 1 else rays for size in packet_sizes]
-    level = 0
-    pair_packet = np.arange(levels[0].count)
-    pair_node = np.zeros(levels[0].count, dtype=np.intp)
-    packet_pairs, ray_pairs = [], []
-    depth = 0
-    while pair_packet.size:
-        if level + 1 < len(packet_sizes) and depth == split_levels[level]:
-            ratio = packet_sizes[level] // packet_sizes[level + 1]
-            level += 1
-            pair_packet = (pair_packet[:, None] * ratio + np.arange(ratio)).ravel()
-            pair_node = np.repeat(pair_node, ratio)
-            real = pair_packet < levels[level].count  # the last packet may be short
-            pair_packet, pair_node = pair_packet[real], pair_node[real]
-        enter, hit = levels[level].slab(bvh, pair_packet, pair_node)
-        pair_packet, pair_node, enter = pair_packet[hit], pair_node[hit], enter[hit]
-        first_child = bvh.child[pair_node]
-        leaf = first_child < 0
-        if packet_sizes[level] == 1:
-            ray_pairs.append((pair_packet[leaf], pair_node[leaf], enter[leaf]))
-        else:
-            packet_pairs.append((packet_sizes[level], pair_packet[leaf], pair_node[leaf]))
-        inner = ~leaf
-        pair_packet = np.repeat(pair_packet[inner], 2)
-        pair_node = (first_child[inner][:, None] + np.arange(2)).ravel()
-        depth += 1
+    packets = _PacketBounds.of(rays, packet_size)
+    coherent = packets.spread <= coherent_spread
+    loose = np.flatnonzero(~coherent)
+    # The rays of incoherent packets start on their own.
+    ray_starts = loose * packet_size
+    ray_lengths = np.minimum(packet_size, n - ray_starts)
+    single = _ranges(ray_starts, ray_lengths)
+    fronts = [
+        (packets, np.flatnonzero(coherent)),  # (packet, node) pairs
+        (rays, single),  # (ray, node) pairs
+    ]
+    fronts = [(bounds, ids, np.zeros(len(ids), dtype=np.intp)) for bounds, ids in fronts]
+    found = []  # (is packet, ids, leaf, enter)
+    while any(len(ids) for _, ids, _ in fronts):
+        step = []
+        for bounds, ids, node in fronts:
+            enter, hit = bounds.slab(bvh, ids, node)
+            ids, node, enter = ids[hit], node[hit], enter[hit]
+            first_child = bvh.child[node]
+            leaf = first_child < 0
+            found.append((bounds is packets, ids[leaf], node[leaf], enter[leaf]))
+            inner = ~leaf
+            step.append(
+                (bounds, np.repeat(ids[inner], 2), (first_child[inner][:, None] + [0, 1]).ravel())
+            )
+        fronts = step
 
-    # Packets that reached a leaf: one pair per ray, each slab-tested on its own.
-    for size, packet, node in packet_pairs:
-        start = packet * size
-        lengths = np.minimum(size, n - start)
-        ray = np.repeat(start - (np.cumsum(lengths) - lengths), lengths) + np.arange(lengths.sum())
+    out = []
+    for is_packet, ids, node, enter in found:
+        if not is_packet:
+            out.append((ids, node, enter))
+            continue
+        # Packets that reached a leaf: one pair per ray, each slab-tested on its own.
+        start = ids * packet_size
+        lengths = np.minimum(packet_size, n - start)
+        ray = _ranges(start, lengths)
         node = np.repeat(node, lengths)
         enter, hit = rays.slab(bvh, ray, node)
-        ray_pairs.append((ray[hit], node[hit], enter[hit]))
-    if not ray_pairs:
-        empty = np.zeros(0, dtype=np.intp)
-        return Pairs(empty, empty, np.zeros(0, dtype=inverse.dtype))
-    ray, leaf, enter = (np.concatenate(parts) for parts in zip(*ray_pairs, strict=True))
+        out.append((ray[hit], node[hit], enter[hit]))
+    ray, leaf, enter = (np.concatenate(parts) for parts in zip(*out, strict=True))
     return Pairs(ray, leaf, enter)
+
+
+def _ranges(starts: NDArray, lengths: NDArray) -> NDArray:
+    """The concatenation of ``arange(s, s + l)`` for each start and length.
+
+    Examples
+    --------
+    >>> _ranges(np.array([0, 10]), np.array([2, 3])).tolist()
+    [0, 1, 10, 11, 12]
+    """
+    return np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) + np.arange(lengths.sum())
 
 
 class _RayBounds:
@@ -397,6 +410,9 @@ class _PacketBounds:
         # and left at (hi - o) / d, latest for the smallest o; mirrored for d < 0.
         self.near_o = np.where(self.positive, o_hi, o_lo)
         self.far_o = np.where(self.positive, o_lo, o_hi)
+        # The largest spread of a direction component (d = 1 / inverse).
+        d_lo, d_hi = 1.0 / self.i_hi, 1.0 / self.i_lo
+        self.spread = np.where(self.free, np.inf, np.abs(d_hi - d_lo)).max(axis=0)
         self.count = len(starts)
         return self
 

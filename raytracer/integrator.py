@@ -88,8 +88,8 @@ class _Rays:
         """The rays at indices ``keep``, in order (compaction)."""
         shared = self.origin.shape[1] == 1
         return _Rays(
-            origin=self.origin if shared else self.origin[:, keep],
-            direction=self.direction[:, keep],
+            origin=self.origin if shared else vecmath.columns(self.origin, keep),
+            direction=vecmath.columns(self.direction, keep),
             t_min=self.t_min if np.ndim(self.t_min) == 0 else self.t_min[keep],
             throughput=self.throughput[keep],
             sample=self.sample[keep],
@@ -178,7 +178,7 @@ def render_tile(
                 key = "reflection" if terms else "beauty"
                 parts = {key: ambient + diffuse + specular}
             for name, value in parts.items():
-                buffers[name][:, rays.sample] += weight * value
+                vecmath.add_columns(buffers[name], rays.sample, weight * value)
         if bounce == plan.depth:
             break
         with stats.timer("bounce"):
@@ -224,7 +224,7 @@ def _shade(
     """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
     m = world.materials
     mat = at.material
-    color = m.color[mat].T
+    color = m.color.take(mat, axis=0).T
     zeros = np.zeros_like(at.point, dtype=np.float64)
     ambient, diffuse, specular = zeros, zeros.copy(), zeros.copy()
     if plan.ambient:
@@ -270,7 +270,9 @@ def _shade(
 def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, lit: NDArray):
     """Whether the shadow ray from each hit in ``lit`` towards the light is blocked."""
     to_light = _columns(light.to_light, lit)
-    origin = lights.offset_origin(at.point[:, lit], at.leave[:, lit], at.band[lit])
+    origin = lights.offset_origin(
+        vecmath.columns(at.point, lit), vecmath.columns(at.leave, lit), at.band[lit]
+    )
     reach = light.distance if np.ndim(light.distance) == 0 else light.distance[lit]
     # Hits within the band of the point are the surface it sits on, or another
     # surface through the same point (the seams of the course's wall spheres),
@@ -281,37 +283,44 @@ def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, li
 def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular) -> None:
     """Add one light's Lambertian and specular terms at the visible hits."""
     idx = mat[visible]
-    c = color[:, visible]
+    c = vecmath.columns(color, visible)
     intensity = _columns(light.intensity, visible)
     if plan.diffuse:
-        diffuse[:, visible] += shading.lambert(c, m.ml[idx], intensity, cos_nl[visible])
+        vecmath.add_columns(
+            diffuse, visible, shading.lambert(c, m.ml[idx], intensity, cos_nl[visible])
+        )
     if plan.specular:
-        specular[:, visible] += shading.specular(
+        term = shading.specular(
             c,
             m.ms[idx],
             m.msm[idx],
             m.msp[idx],
             intensity,
-            at.normal[:, visible],
+            vecmath.columns(at.normal, visible),
             _columns(light.to_light, visible),
-            at.view[:, visible],
+            vecmath.columns(at.view, visible),
         )
+        vecmath.add_columns(specular, visible, term)
 
 
 def _columns(v: NDArray, idx: NDArray) -> NDArray:
     """Columns ``idx`` of a ``(3, N)`` array; a shared ``(3, 1)`` column is broadcast."""
     if v.shape[1] == 1:
         return np.broadcast_to(v, (3, len(idx)))
-    return v[:, idx]
+    return vecmath.columns(v, idx)
 
 
 def _spawn_mirror_rays(world: World, rays: _Rays, at: _HitPoints) -> _Rays:
     """Reflected rays from the hits whose material has ``mr > 0``."""
     mr = world.materials.mr[at.material]
     keep = np.flatnonzero(mr * rays.throughput != 0)
-    direction, _ = vecmath.safe_normalize(vecmath.reflect(at.view[:, keep], at.normal[:, keep]))
+    direction, _ = vecmath.safe_normalize(
+        vecmath.reflect(vecmath.columns(at.view, keep), vecmath.columns(at.normal, keep))
+    )
     return _Rays(
-        origin=lights.offset_origin(at.point[:, keep], at.leave[:, keep], at.band[keep]),
+        origin=lights.offset_origin(
+            vecmath.columns(at.point, keep), vecmath.columns(at.leave, keep), at.band[keep]
+        ),
         direction=direction,
         t_min=at.band[keep],
         throughput=rays.throughput[keep] * mr[keep],

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from raytracer import accel, vecmath
 from raytracer.shapes import Surface, kinds_of
+from raytracer.vecmath import columns
 from raytracer.world import World
 
 NO_HIT = -1
@@ -136,7 +137,7 @@ class Geometry:
             if part.bvh is None:
                 for rays in _chunks(n, len(part.kind.ids)):
                     t = part.kind.intersect_all(
-                        _take(origins, rays), directions[:, rays], t_min[rays], t_max[rays]
+                        _take(origins, rays), columns(directions, rays), t_min[rays], t_max[rays]
                     )
                     j = np.argmin(t, axis=0)  # the first of equal distances: the lowest id
                     best.merge(rays, np.take_along_axis(t, j[None], axis=0)[0], part.kind.ids[j])
@@ -187,18 +188,22 @@ class Geometry:
             live = np.flatnonzero(~blocked)
             if not live.size:
                 break
-            o, d = _take(origins, live), directions[:, live]
+            o, d = _take(origins, live), columns(directions, live)
             lo, hi = t_min[live], t_max[live]
             if part.bvh is None:
                 for rays in _chunks(len(live), len(part.kind.ids)):
-                    t = part.kind.intersect_all(_take(o, rays), d[:, rays], lo[rays], hi[rays])
+                    t = part.kind.intersect_all(
+                        _take(o, rays), columns(d, rays), lo[rays], hi[rays]
+                    )
                     blocked[live[rays][np.isfinite(t).any(axis=0)]] = True
                 continue
             pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
             all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
             for tests in _chunks(len(all_rays)):
                 ray, prim = all_rays[tests], all_prims[tests]
-                t = part.kind.intersect_pairs(prim, _take(o, ray), d[:, ray], lo[ray], hi[ray])
+                t = part.kind.intersect_pairs(
+                    prim, _take(o, ray), columns(d, ray), lo[ray], hi[ray]
+                )
                 blocked[live[ray[np.isfinite(t)]]] = True
         return blocked
 
@@ -231,11 +236,18 @@ class Geometry:
             s = part.kind.surface(
                 self.local_of[hits.prim[mine]],
                 _take(origins, mine),
-                directions[:, mine],
+                columns(directions, mine),
                 hits.t[mine],
             )
-            point[:, mine], normal[:, mine], band[mine] = s.point, s.normal, s.band
-            geometric[:, mine] = s.normal if s.geometric is None else s.geometric
+            g = s.normal if s.geometric is None else s.geometric
+            if mine.size == n:  # one kind of primitive hit: no scatter needed
+                return Surface(point=s.point, normal=s.normal, band=s.band, geometric=g)
+            point[:, mine], normal[:, mine], band[mine], geometric[:, mine] = (
+                s.point,
+                s.normal,
+                s.band,
+                g,
+            )
         return Surface(point=point, normal=normal, band=band, geometric=geometric)
 
     # ----------------------------------------------------------------------------------
@@ -256,7 +268,7 @@ class Geometry:
         for tests in _chunks(len(ray)):
             r = ray[tests]
             t[tests] = part.kind.intersect_pairs(
-                prim[tests], _take(origins, r), directions[:, r], t_min[r], t_max[r]
+                prim[tests], _take(origins, r), columns(directions, r), t_min[r], t_max[r]
             )
         # Scatter each ray's nearest distance, then its lowest id at that distance.
         n = len(best.t)
@@ -318,7 +330,7 @@ def _chunks(n: int, per_item: int = 1):
 
 def _take(origins: NDArray, rays) -> NDArray:
     """The origins of some rays; a shared ``(3, 1)`` origin stays shared."""
-    return origins if origins.shape[1] == 1 else origins[:, rays]
+    return origins if origins.shape[1] == 1 else columns(origins, rays)
 
 
 # --------------------------------------------------------------------------------------
@@ -402,6 +414,8 @@ def cast_rays(
     normal = np.full((n, 3), np.nan, dtype=dtype)
     found = np.flatnonzero(hits.prim >= 0)
     if found.size:
-        s = geometry.surface(_take(o, found), d[:, found], Hits(hits.t[found], hits.prim[found]))
+        s = geometry.surface(
+            _take(o, found), columns(d, found), Hits(hits.t[found], hits.prim[found])
+        )
         point[found], normal[found] = s.point.T, s.normal.T
     return RayHits(t=hits.t, prim=hits.prim, point=point, normal=normal)

@@ -54,19 +54,23 @@ class RoundSpheres:
 
     def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(M,)`` of M (sphere, ray) pairs."""
-        c = self.center
-        center = np.stack([c[0].take(prims), c[1].take(prims), c[2].take(prims)])
+        center = self.center.take(prims, axis=1)
         return spheres.intersect(center, self.radius.take(prims), origins, directions, t_min, t_max)
 
     def select(self, which: NDArray) -> RoundSpheres:
         """The spheres at local indices ``which`` as a kind of their own."""
         return RoundSpheres(
-            self.ids[which], self.center[:, which], self.radius[which], self.material[which]
+            self.ids[which],
+            self.center.take(which, axis=1),
+            self.radius[which],
+            self.material[which],
         )
 
     def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the sphere each hit."""
-        return spheres.surface(self.center[:, prims], self.radius[prims], origins, directions, t)
+        return spheres.surface(
+            self.center.take(prims, axis=1), self.radius[prims], origins, directions, t
+        )
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,7 @@ class Ellipsoids:
     def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(M,)`` of M (ellipsoid, ray) pairs."""
         return ellipsoids.intersect(
-            self.object_from_world[prims], origins, directions, t_min, t_max
+            self.object_from_world.take(prims, axis=0), origins, directions, t_min, t_max
         )
 
     def select(self, which: NDArray) -> Ellipsoids:
@@ -108,8 +112,8 @@ class Ellipsoids:
     def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the ellipsoid each hit."""
         return ellipsoids.surface(
-            self.world_from_object[prims],
-            self.object_from_world[prims],
+            self.world_from_object.take(prims, axis=0),
+            self.object_from_world.take(prims, axis=0),
             origins,
             directions,
             t,

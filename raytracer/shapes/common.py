@@ -78,12 +78,16 @@ def nearest_root(
     >>> nearest_root(q, c, None, np.array([True]), 0.0, np.inf).tolist()
     [2.0]
     """
-    near = np.divide(c, q, out=np.zeros_like(q), where=valid & (q != 0))
-    far = q if a is None else np.divide(q, a, out=q, where=valid)
-    t_lo = np.minimum(near, far)
-    t_hi = np.maximum(near, far, out=far)
-    # The smaller root if it is in front, else the larger one.
-    t = np.where(t_lo > t_min, t_lo, t_hi)
-    valid &= t > t_min
-    valid &= t < t_max
+    # q = 0 (a tangent ray through the closest point: c = 0 too) gives 0/0 here;
+    # the NaN fails every comparison below, so the lane is a miss, as a double
+    # root at t = 0 would be anyway. Invalid lanes carry garbage the same way.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        near = np.divide(c, q)
+        far = q if a is None else np.divide(q, a, out=q)
+        t_lo = np.minimum(near, far)
+        t_hi = np.maximum(near, far, out=far)
+        # The smaller root if it is in front, else the larger one.
+        t = np.where(t_lo > t_min, t_lo, t_hi)
+        valid &= t_hi > t_min
+        valid &= t < t_max
     return np.where(valid, t, np.inf)

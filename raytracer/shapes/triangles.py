@@ -1,0 +1,651 @@
+"""Ray-triangle intersection, watertight, for meshes in world space.
+
+The test is Woop, Benthin and Wald's (JCGT 2(1), 2013), as pbrt-v4 implements
+it in ``IntersectTriangle`` (pbr-book.org/4ed, section 6.5.3): every vertex is
+moved into a frame where the ray starts at the origin and runs along +z
+
+1. translate by the ray origin, ``p_i - o``;
+2. permute the axes so that the largest component of ``|d|`` becomes z
+   (cyclically, which keeps handedness), so ``d_z`` is never small;
+3. shear, ``x' = x - (d_x / d_z) z``, ``y' = y - (d_y / d_z) z``,
+   ``z' = z / d_z``, which maps the ray to the +z axis;
+
+and the ray hits the triangle where the origin of the (x', y') plane lies inside
+the projected triangle: where the three 2D edge functions
+``e0 = x1 y2 - y1 x2``, ``e1 = x2 y0 - y2 x0``, ``e2 = x0 y1 - y0 x1`` share a
+sign (zero counts as inside). Each vertex's projected coordinates depend on that
+vertex and the ray only, and an edge's function on its two endpoints only, and
+``a b - c d`` is exactly the negative of ``c d - a b`` in IEEE arithmetic. So the
+two triangles on either side of an edge see exactly opposite values there: a
+ray can never pass between them (watertightness). ``t`` is then
+``(e0 z0 + e1 z1 + e2 z2) / (e0 + e1 + e2)`` and the barycentrics ``e_i / det``.
+
+Beyond pbrt:
+
+* An edge function that rounds to exactly 0 (the ray meets an edge or vertex
+  in floating point) is re-evaluated exactly: ``fl(ab) = fl(cd)`` then, and
+  ``ab - cd`` is the difference of the two products' rounding errors, which
+  Dekker's TwoProduct gives exactly (pbrt re-evaluates in double, which is exact
+  only for float32 inputs; ``np.longdouble`` is not exact for float64, and is
+  plain double on some platforms). A non-zero edge function always has the
+  exact sign already, because rounding is monotonic. So every inside/outside
+  decision here is exact for the projected coordinates, and a ray that truly
+  misses a triangle by less than a rounding error is not reported as a hit.
+* Degenerate triangles (zero area, repeated or collinear vertices, to within
+  the rounding of their cross product; or non-finite vertices) are never hit:
+  :func:`degenerate`. Directions of length zero never hit either.
+
+Rounding bounds (pbrt-v4 section 6.8.4) make the acceptance conservative: a
+hit counts only if ``t > delta_t``, a bound on the error of the computed ``t``,
+so a ray that truly starts on or in front of a triangle's plane and leaves it
+is never reported as hitting it at a tiny ``t``. Ray directions are unit vectors
+(the tracer's always are), so ``t`` is a distance.
+
+Arrays are component-major and broadcast as in :mod:`raytracer.shapes.spheres`:
+vertices ``(3, L, 1)`` against rays ``(3, N)`` give ``(L, N)`` (every triangle
+against every ray), ``(3, M)`` against ``(3, M)`` give ``(M,)`` (pairs); a
+``(3, 1)`` origin is shared by every ray. Either way every element goes through
+the very same sequence of roundings, so both forms give identical results. The
+full-size work is the projection and the sign test; everything after it (``t``,
+its error bound, the exact re-evaluation) runs only on the few elements that
+pass the sign test.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import vecmath
+from raytracer.shapes.common import Surface, gamma
+
+# ---------------------------------------------------------------------------------------
+# The ray frame: permutation and shear
+
+
+def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The permutation of the ray frame: ``kz`` the axis of the largest ``|d_i|``.
+
+    Parameters
+    ----------
+    directions : (3, ...) float
+
+    Returns
+    -------
+    kx, ky, kz : (...) intp
+        ``kz`` is the first axis where ``|d|`` is largest (as ``argmax``, but
+        without its slow strided reduction); ``kx = kz + 1`` and
+        ``ky = kz + 2`` (mod 3), a cyclic permutation, so the frame keeps its
+        handedness.
+
+    Examples
+    --------
+    >>> [k.tolist() for k in axes(np.array([[0.0, 1.0], [0.6, 0.0], [-0.8, 1.0]]))]
+    [[0, 1], [1, 2], [2, 0]]
+    """
+    ax, ay, az = (np.abs(directions[i]) for i in range(3))
+    two = az > ax
+    two &= az > ay
+    one = ay > ax
+    one &= ay >= az
+    kz = one.astype(np.intp)
+    kz += two
+    kz += two
+    kx = kz + 1
+    kx[kx == 3] = 0
+    ky = kx + 1
+    ky[ky == 3] = 0
+    return kx, ky, kz
+
+
+def _pick(x: NDArray, k: NDArray) -> NDArray:
+    """Component ``k`` of each vector of ``x (3, ...)``, broadcast against ``k``.
+
+    A flat ``take`` (measured 5-20 times faster here than ``take_along_axis`` or
+    ``choose``): ``x`` as ``(3 S,)`` and the index ``k S + position``.
+    """
+    inner = x.shape[1:]
+    size = int(np.prod(inner, dtype=np.intp))
+    flat = np.ascontiguousarray(x).reshape(-1)
+    position = np.arange(size, dtype=np.intp).reshape(inner)
+    return flat.take(k * size + position)
+
+
+def shear_factors(dx: NDArray, dy: NDArray, dz: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """``s_x = -d_x / d_z``, ``s_y = -d_y / d_z``, ``s_z = 1 / d_z``; all 0 where ``d_z = 0``.
+
+    ``d_z`` is the permuted (largest) component, so it is 0 only for a zero
+    direction; zero factors then give ``t = 0``, which the ``t > delta_t`` test
+    rejects, so such rays never hit (and nothing divides by zero).
+    """
+    ok = dz != 0
+    sx = np.divide(dx, dz, out=np.zeros_like(dz), where=ok)
+    np.negative(sx, out=sx)
+    sy = np.divide(dy, dz, out=np.zeros_like(dz), where=ok)
+    np.negative(sy, out=sy)
+    sz = np.divide(1, dz, out=np.zeros_like(dz), where=ok)
+    return sx, sy, sz
+
+
+@dataclass
+class _Frame:
+    """Triangle vertices in the ray frame, translated and permuted (not yet sheared).
+
+    ``x[i], y[i], z[i]`` are vertex i's coordinates, each of the broadcast shape
+    of all the inputs; ``sx, sy, sz`` are the ray's shear factors (ray-shaped).
+    """
+
+    x: list[NDArray]
+    y: list[NDArray]
+    z: list[NDArray]
+    sx: NDArray
+    sy: NDArray
+    sz: NDArray
+
+
+def _frame(v: tuple[NDArray, NDArray, NDArray], origins: NDArray, directions: NDArray) -> _Frame:
+    """Translate and permute the vertices ``v`` into each ray's frame (steps 1-2)."""
+    k = axes(directions)
+    d = [_pick(directions, kj) for kj in k]
+    shared = all(s == 1 for s in origins.shape[1:])
+    coords: list[list[NDArray]] = [[], [], []]
+    for p in v:
+        if shared:
+            # A shared origin: translate the few vertices first, then spread them
+            # over the rays (the same subtractions as picking first).
+            moved = np.stack([p[i] - origins[i] for i in range(3)])
+            for j in range(3):
+                coords[j].append(_pick(moved, k[j]))
+        else:
+            for j in range(3):
+                coords[j].append(np.subtract(_pick(p, k[j]), _pick(origins, k[j])))
+    return _Frame(coords[0], coords[1], coords[2], *shear_factors(*d))
+
+
+def _shear(f: _Frame) -> None:
+    """Step 3 on x and y, in place: ``x += s_x z``, ``y += s_y z``."""
+    tmp = np.empty_like(f.x[0])
+    for i in range(3):
+        f.x[i] += np.multiply(f.sx, f.z[i], out=tmp)
+        f.y[i] += np.multiply(f.sy, f.z[i], out=tmp)
+
+
+# The edge functions e_i belong to the edges opposite vertex i, directed
+# (1 -> 2), (2 -> 0), (0 -> 1): e = x_p y_q - y_p x_q for the edge p -> q.
+_EDGES = ((1, 2), (2, 0), (0, 1))
+
+
+def _edge_functions(x: list[NDArray], y: list[NDArray]) -> list[NDArray]:
+    """``e_i = x_p y_q - y_p x_q`` for the edges of :data:`_EDGES`."""
+    tmp = np.empty_like(x[0])
+    out = []
+    for p, q in _EDGES:
+        e = np.multiply(x[p], y[q])
+        e -= np.multiply(y[p], x[q], out=tmp)
+        out.append(e)
+    return out
+
+
+def _inside(e0: NDArray, e1: NDArray, e2: NDArray) -> NDArray:
+    """Whether the three edge functions share a sign (0 counts as either; NaN as none)."""
+    lo = np.minimum(e0, e1)
+    np.minimum(lo, e2, out=lo)
+    hi = np.maximum(e0, e1)
+    np.maximum(hi, e2, out=hi)
+    inside = lo >= 0
+    inside |= hi <= 0
+    return inside
+
+
+# ---------------------------------------------------------------------------------------
+# Exact edge functions where they round to zero
+
+
+def _product_error(a: NDArray, b: NDArray) -> NDArray:
+    """``a b - fl(a b)`` exactly: Dekker's TwoProduct with Veltkamp's split.
+
+    Exact barring overflow (``|a|, |b|`` beyond ~1e300 in float64) and underflow
+    (products below ~1e-290); no fused multiply-add is needed (NumPy has none).
+    T. J. Dekker, "A floating-point technique for extending the available
+    precision", Numer. Math. 18 (1971).
+    """
+    dtype = np.result_type(a, b)
+    bits = np.finfo(dtype).nmant + 1
+    factor = dtype.type(2 ** ((bits + 1) // 2) + 1)
+
+    def split(v):
+        c = factor * v
+        high = c - (c - v)
+        return high, v - high
+
+    ah, al = split(a)
+    bh, bl = split(b)
+    return ((ah * bh - a * b) + ah * bl + al * bh) + al * bl
+
+
+def _exact_zeros(e: list[NDArray], x: list[NDArray], y: list[NDArray]) -> None:
+    """Replace edge functions that rounded to 0 by their exact value's rounding, in place.
+
+    ``fl(fl(ab) - fl(cd)) = 0`` means ``fl(ab) = fl(cd)``, so the exact
+    ``ab - cd`` is ``err(ab) - err(cd)``, and its rounding has the exact sign.
+    The two triangles of an edge compute it from the same two products (the
+    error is symmetric in its factors), so they still see exact opposites.
+    """
+    for i, (p, q) in enumerate(_EDGES):
+        zero = np.flatnonzero(e[i] == 0)
+        if zero.size:
+            xp, yq, yp, xq = x[p][zero], y[q][zero], y[p][zero], x[q][zero]
+            e[i][zero] = _product_error(xp, yq) - _product_error(yp, xq)
+
+
+# ---------------------------------------------------------------------------------------
+# The kernel
+
+
+def degenerate(v0: NDArray, v1: NDArray, v2: NDArray) -> NDArray:
+    """Which triangles have no area, to within the rounding of their cross product.
+
+    Parameters
+    ----------
+    v0, v1, v2 : (3, ...) float
+        The corners.
+
+    Returns
+    -------
+    (...) bool
+        True where the three corners are collinear or repeated, i.e. where every
+        component of ``(v1 - v0) x (v2 - v0)`` is no larger than its own rounding
+        error bound ``gamma_5 (|a_j b_k| + |a_k b_j|)``; and where a corner is
+        not finite. Such a triangle has no interior to hit, and its normal and
+        barycentrics would be noise.
+
+    Examples
+    --------
+    >>> z = np.zeros((3, 1))
+    >>> x, y = np.array([[1.0], [0], [0]]), np.array([[0.0], [1], [0]])
+    >>> degenerate(z, x, y).tolist(), degenerate(z, x, 2 * x).tolist()
+    ([False], [True])
+    """
+    a = [v1[i] - v0[i] for i in range(3)]
+    b = [v2[i] - v0[i] for i in range(3)]
+    g = gamma(5, np.result_type(v0, v1, v2))
+    flat = np.ones(np.broadcast_shapes(v0.shape[1:], v1.shape[1:], v2.shape[1:]), dtype=bool)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        p, q = a[j] * b[k], a[k] * b[j]
+        flat &= np.abs(p - q) <= g * (np.abs(p) + np.abs(q))
+    finite = np.isfinite(v0).all(axis=0) & np.isfinite(v1).all(axis=0)
+    finite &= np.isfinite(v2).all(axis=0)
+    return flat | ~finite
+
+
+def _solve(
+    f: _Frame,
+    shape: tuple[int, ...],
+    t_min: NDArray | float,
+    t_max: NDArray | float,
+    is_degenerate: Callable[[tuple[NDArray, ...]], NDArray],
+) -> NDArray:
+    """Hit distances from vertices in the ray frame (shears ``f`` in place)."""
+    _shear(f)
+    e = _edge_functions(f.x, f.y)
+    # Only elements past the sign test go on: usually a small fraction.
+    idx = np.nonzero(_inside(*e))
+    out = np.full(shape, np.inf, dtype=f.x[0].dtype)
+    if not idx[0].size:
+        return out
+
+    def at(a):
+        return np.broadcast_to(a, shape)[idx]
+
+    x, y, z = [at(a) for a in f.x], [at(a) for a in f.y], [at(a) for a in f.z]
+    e = [at(a) for a in e]
+    _exact_zeros(e, x, y)
+    sz = at(f.sz)
+    keep = _inside(*e)
+    keep &= ~is_degenerate(idx)
+    det = e[0] + e[1] + e[2]
+    keep &= det != 0
+
+    # Scaled hit distance, t = sum(e_i z_i) / det (pbrt-v4 section 6.5.3).
+    z = [zi * sz for zi in z]
+    t_scaled = e[0] * z[0] + e[1] * z[1] + e[2] * z[2]
+    inv_det = np.divide(1, det, out=np.zeros_like(det), where=keep)
+    t = t_scaled * inv_det
+    keep &= t > _t_error(x, y, z, e, inv_det)
+    keep &= t > at(t_min)
+    keep &= t < at(t_max)
+    out[tuple(i[keep] for i in idx)] = t[keep]
+    return out
+
+
+def _t_error(x, y, z, e, inv_det) -> NDArray:
+    """Pbrt-v4's conservative bound ``delta_t`` on the rounding error of ``t``.
+
+    From the bounds on the sheared coordinates (``delta_x, delta_y = gamma_5
+    (max|x'| + max|z'|)``, ``delta_z = gamma_3 max|z'|``), on the edge functions
+    (``delta_e``), and on ``t = sum(e_i z_i) / det`` (pbr-book.org/4ed, section
+    6.8.4, "Robust Triangle Intersections").
+    """
+    dtype = inv_det.dtype
+    g2, g3, g5 = gamma(2, dtype), gamma(3, dtype), gamma(5, dtype)
+
+    def largest(v):
+        return np.maximum(np.maximum(np.abs(v[0]), np.abs(v[1])), np.abs(v[2]))
+
+    max_x, max_y, max_z, max_e = largest(x), largest(y), largest(z), largest(e)
+    delta_x = g5 * (max_x + max_z)
+    delta_y = g5 * (max_y + max_z)
+    delta_z = g3 * max_z
+    delta_e = 2 * (g2 * max_x * max_y + delta_y * max_x + delta_x * max_y)
+    return 3 * (g3 * max_e * max_z + delta_e * max_z + delta_z * max_e) * np.abs(inv_det)
+
+
+def _shape(*arrays, t_min, t_max) -> tuple[int, ...]:
+    return np.broadcast_shapes(*(a.shape[1:] for a in arrays), np.shape(t_min), np.shape(t_max))
+
+
+def intersect(
+    v0: NDArray,
+    v1: NDArray,
+    v2: NDArray,
+    origins: NDArray,
+    directions: NDArray,
+    t_min: NDArray | float,
+    t_max: NDArray | float,
+) -> NDArray:
+    """Nearest hit distance of rays on triangles, for every broadcast combination.
+
+    Parameters
+    ----------
+    v0, v1, v2 : (3, ...) float
+        Triangle corners: ``(3, L, 1)`` for L triangles against every ray, or
+        ``(3, M)`` for M (triangle, ray) pairs.
+    origins : (3, ...) float
+        Ray origins (a ``(3, 1)`` origin is shared by every ray).
+    directions : (3, ...) float
+        Unit ray directions.
+    t_min, t_max : (...) float or float
+        Only hits with ``t_min < t < t_max`` count.
+
+    Returns
+    -------
+    t : (...) float
+        The hit distance where the ray meets the triangle in range; ``inf``
+        elsewhere, and always for degenerate triangles and zero directions.
+
+    Notes
+    -----
+    See the module notes: Woop, Benthin and Wald, "Watertight ray/triangle
+    intersection", JCGT 2(1), 2013; pbrt-v4 section 6.5.3 (the test) and
+    6.8.4 (the bound ``delta_t``).
+
+    Examples
+    --------
+    >>> v0, v1, v2 = (np.array(c, dtype=float).reshape(3, 1, 1) for c in
+    ...               ([-1, -1, 0], [1, -1, 0], [0, 1, 0]))
+    >>> o = np.array([[0.0], [0.0], [5.0]])
+    >>> d = np.array([[0.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    >>> intersect(v0, v1, v2, o, d, 0.0, np.inf).tolist()
+    [[5.0, inf]]
+    """
+    shape = _shape(v0, v1, v2, origins, directions, t_min=t_min, t_max=t_max)
+    frame = _frame((v0, v1, v2), origins, directions)
+
+    def is_degenerate(idx):
+        corners = [
+            np.stack([np.broadcast_to(v[i], shape)[idx] for i in range(3)]) for v in (v0, v1, v2)
+        ]
+        return degenerate(*corners)
+
+    return _solve(frame, shape, t_min, t_max, is_degenerate)
+
+
+def barycentrics(
+    v0: NDArray, v1: NDArray, v2: NDArray, origins: NDArray, directions: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Where rays meet the planes of triangles, as barycentric coordinates.
+
+    The same projection and edge functions as :func:`intersect`, so a hit found
+    there gets the very coordinates that decided it.
+
+    Parameters
+    ----------
+    v0, v1, v2 : (3, N) float
+    origins : (3, N) or (3, 1) float
+    directions : (3, N) float
+
+    Returns
+    -------
+    b : (3, N) float
+        ``e_i / (e0 + e1 + e2)``: in [0, 1] and summing to 1 (to rounding)
+        where the ray passes through the triangle; ``1/3`` each where it does not
+        or the triangle is degenerate (the centroid: finite, never NaN).
+    inside : (N,) bool
+        Where the ray passes through the triangle (its edge functions share a
+        sign and their sum is not 0).
+    """
+    shape = _shape(v0, v1, v2, origins, directions, t_min=0.0, t_max=0.0)
+    f = _frame((v0, v1, v2), origins, directions)
+    _shear(f)
+    e = [np.broadcast_to(a, shape).copy() for a in _edge_functions(f.x, f.y)]
+    _exact_zeros(
+        e, [np.broadcast_to(a, shape) for a in f.x], [np.broadcast_to(a, shape) for a in f.y]
+    )
+    det = e[0] + e[1] + e[2]
+    inside = _inside(*e) & (det != 0) & ~degenerate(v0, v1, v2)
+    b = np.full((3, *shape), 1 / 3, dtype=det.dtype)
+    for i in range(3):
+        np.divide(e[i], det, out=b[i], where=inside)
+    return b, inside
+
+
+def surface(
+    v0: NDArray,
+    v1: NDArray,
+    v2: NDArray,
+    origins: NDArray,
+    directions: NDArray,
+    t: NDArray,
+    vertex_normals: NDArray | None = None,
+) -> Surface:
+    """Hit points, normals and error bands of rays on the triangles they hit.
+
+    Parameters
+    ----------
+    v0, v1, v2 : (3, N) float
+        Corners of the triangle each ray hit.
+    origins : (3, N) or (3, 1) float
+    directions : (3, N) float
+    t : (N,) float
+        Hit distances from :func:`intersect` (not needed: the point comes from
+        the barycentrics; kept for the primitive-kind protocol).
+    vertex_normals : (3, 3, N) float or None
+        Corner normals, ``vertex_normals[k]`` those of corner k as ``(3, N)``,
+        for smooth shading; None for flat.
+
+    Returns
+    -------
+    Surface
+        ``normal`` is the unit geometric normal ``(v1 - v0) x (v2 - v0)``
+        (outward for counter-clockwise winding), or with ``vertex_normals`` the
+        normalised barycentric interpolation of the corner normals (the
+        geometric normal where that is zero), and then ``geometric`` is the
+        geometric normal turned to the shading normal's side. A degenerate
+        triangle gets a zero normal and its centroid, never NaN.
+
+    Notes
+    -----
+    The point is ``p = b0 v0 + b1 v1 + b2 v2`` with the intersection's own
+    barycentrics (not ``o + t d``, whose error grows with ``t``). Pbrt-v4
+    bounds its error per component by ``gamma_7 sum_i |b_i v_i|`` (section
+    6.8.4). Along the unit normal n that is at most ``e_p = |n| . (gamma_7
+    sum_i |b_i v_i|)``.
+
+    A ray spawned from ``o' = p + band n`` re-runs the test against the same
+    triangle. Its translation ``v_i - o'`` rounds by ``u |v_i - o'|`` per
+    component and its shear (factors at most 1 in magnitude) by
+    ``gamma_3 (|x| + |z|)``; the inverse shear has entries of at most 1, so the
+    re-run is exact for corners moved by at most ``gamma_7 |v_i - o'|_1`` per
+    component, which moves the plane near ``p`` by at most
+    ``e_r = gamma_7 |n|_1 max_i |v_i - p|_1``. The band is ``2 (e_p + e_r)``:
+    an origin that far out is on the front side of the plane the re-run sees,
+    and the re-run's own ``t > delta_t`` test rejects the remaining rounding.
+    """
+    dtype = np.result_type(v0, directions)
+    b, _ = barycentrics(v0, v1, v2, origins, directions)
+    v = (v0, v1, v2)
+    point = b[0] * v0 + b[1] * v1 + b[2] * v2
+    abs_sum = np.abs(b[0] * v0) + np.abs(b[1] * v1) + np.abs(b[2] * v2)
+
+    geometric, _ = vecmath.safe_normalize(_cross(v1 - v0, v2 - v0))
+    abs_n = np.abs(geometric)
+    point_error = gamma(7, dtype) * vecmath.dot(abs_n, abs_sum)
+    reach = np.max([np.abs(vi - point).sum(axis=0) for vi in v], axis=0)
+    rerun_error = gamma(7, dtype) * abs_n.sum(axis=0) * reach
+    band = 2 * (point_error + rerun_error)
+
+    if vertex_normals is None:
+        return Surface(point=point, normal=geometric, band=band)
+    n = vertex_normals
+    shading, length = vecmath.safe_normalize(b[0] * n[0] + b[1] * n[1] + b[2] * n[2])
+    shading = np.where(length > 0, shading, geometric)
+    # The geometric normal decides which side spawned rays leave from; turned
+    # to the shading normal's side, the two agree on which side is "out".
+    flip = np.where(vecmath.dot(geometric, shading) < 0, -1.0, 1.0).astype(dtype)
+    return Surface(point=point, normal=shading, band=band, geometric=flip * geometric)
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """Cross products of ``(3, ...)`` vectors."""
+    return np.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# The primitive kind
+
+
+@dataclass(frozen=True)
+class TriangleShapes:
+    """World-space triangles as a primitive kind (see :mod:`raytracer.shapes`).
+
+    Attributes
+    ----------
+    ids : (T,) intp
+        Global primitive ids.
+    material : (T,) intp
+        Material id of each triangle.
+    vertices : (3, 3, T) float
+        ``vertices[k]`` is corner k of every triangle, component-major
+        ``(3, T)``; C-contiguous, so a (component, triangle) gather is one flat
+        ``take``.
+    degenerate : (T,) bool
+        Triangles that are never hit (:func:`degenerate`).
+    normals : (3, 3, T) float or None
+        Corner normals in the same layout, for smooth shading; None for flat.
+    """
+
+    ids: NDArray
+    material: NDArray
+    vertices: NDArray
+    degenerate: NDArray
+    normals: NDArray | None = None
+
+    @classmethod
+    def from_world(cls, triangles, first_id: int) -> TriangleShapes:
+        """The kind of a world's :class:`~raytracer.world.TriangleSet`.
+
+        Parameters
+        ----------
+        triangles : TriangleSet
+            Corners ``(T, 3, 3)`` (triangle, corner, component), materials and
+            optional corner normals.
+        first_id : int
+            Global id of the first triangle (the world's sphere count).
+        """
+        vertices = np.ascontiguousarray(triangles.vertices.transpose(1, 2, 0))
+        normals = triangles.vertex_normals
+        if normals is not None:
+            normals = np.ascontiguousarray(normals.transpose(1, 2, 0))
+        return cls(
+            ids=first_id + np.arange(triangles.count, dtype=np.intp),
+            material=np.asarray(triangles.material),
+            vertices=vertices,
+            degenerate=degenerate(*vertices),
+            normals=normals,
+        )
+
+    @property
+    def smooth(self) -> bool:
+        """Whether the triangles shade with interpolated corner normals."""
+        return self.normals is not None
+
+    @property
+    def v0(self) -> NDArray:
+        """Corner 0 of every triangle, ``(3, T)``."""
+        return self.vertices[0]
+
+    @property
+    def v1(self) -> NDArray:
+        """Corner 1 of every triangle, ``(3, T)``."""
+        return self.vertices[1]
+
+    @property
+    def v2(self) -> NDArray:
+        """Corner 2 of every triangle, ``(3, T)``."""
+        return self.vertices[2]
+
+    def bounds(self) -> tuple[NDArray, NDArray]:
+        """Boxes ``(lo, hi)``, each ``(T, 3)``: exact, as corners are exact floats."""
+        return self.vertices.min(axis=0).T, self.vertices.max(axis=0).T
+
+    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(T, N)`` of N rays on every triangle."""
+        v = self.vertices[:, :, :, None]
+        shape = _shape(v[0], origins, directions, t_min=t_min, t_max=t_max)
+        frame = _frame((v[0], v[1], v[2]), origins, directions)
+        flags = self.degenerate[:, None]
+        return _solve(frame, shape, t_min, t_max, lambda idx: np.broadcast_to(flags, shape)[idx])
+
+    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(M,)`` of M (triangle, ray) pairs.
+
+        The corners are gathered straight into the ray frame: component ``k``
+        of triangle ``p``'s corner is element ``k T + p`` of that corner's flat
+        ``(3 T,)`` array, so the permutation costs no more than the gather.
+        """
+        count = len(self.ids)
+        k = axes(directions)
+        d = [_pick(directions, kj) for kj in k]
+        o = [_pick(origins, kj) for kj in k]
+        where = [kj * count + prims for kj in k]
+        coords: list[list[NDArray]] = [[], [], []]
+        for corner in self.vertices:
+            flat = corner.reshape(-1)
+            for j in range(3):
+                coords[j].append(np.subtract(flat.take(where[j]), o[j]))
+        frame = _Frame(coords[0], coords[1], coords[2], *shear_factors(*d))
+        shape = (len(prims),)
+        return _solve(frame, shape, t_min, t_max, lambda idx: self.degenerate[prims[idx]])
+
+    def select(self, which: NDArray) -> TriangleShapes:
+        """The triangles at local indices ``which`` as a kind of their own."""
+        normals = None if self.normals is None else np.ascontiguousarray(self.normals[:, :, which])
+        return TriangleShapes(
+            ids=self.ids[which],
+            material=self.material[which],
+            vertices=np.ascontiguousarray(self.vertices[:, :, which]),
+            degenerate=self.degenerate[which],
+            normals=normals,
+        )
+
+    def surface(self, prims, origins, directions, t) -> Surface:
+        """Hit points, normals and bands of rays on the triangle each hit."""
+        v = self.vertices[:, :, prims]
+        normals = None if self.normals is None else self.normals[:, :, prims]
+        return surface(v[0], v[1], v[2], origins, directions, t, normals)
