@@ -52,8 +52,13 @@ def block_order(rows: int, cols: int, block: int = BLOCK) -> NDArray:
     >>> block_order(2, 4, block=2).tolist()
     [0, 1, 4, 5, 2, 3, 6, 7]
     """
-    y, x = np.divmod(np.arange(rows * cols), cols)
-    return np.lexsort((x, y, x // block, y // block))
+    # Pad the grid to whole blocks, read it block by block, drop the padding.
+    padded_rows, padded_cols = -(-rows // block) * block, -(-cols // block) * block
+    grid = np.full((padded_rows, padded_cols), -1, dtype=np.intp)
+    grid[:rows, :cols] = np.arange(rows * cols).reshape(rows, cols)
+    blocks = grid.reshape(padded_rows // block, block, padded_cols // block, block)
+    order = blocks.transpose(0, 2, 1, 3).ravel()
+    return order[order >= 0]
 
 
 def camera_rays(
@@ -115,13 +120,23 @@ def camera_rays(
     u = (tile.x0 + x + (i + du) / k) / width
     v = 1.0 - (tile.y0 + y + (j + dv) / k) / height
 
-    def corner(c: NDArray) -> NDArray:
-        return np.asarray(c, dtype=np.float64)[:, None]
-
-    # Bilinear in the four corners, in float64 whatever the render precision.
-    point = (1 - u) * ((1 - v) * corner(rig.lower_left) + v * corner(rig.upper_left)) + u * (
-        (1 - v) * corner(rig.lower_right) + v * corner(rig.upper_right)
+    # P(u, v) - e, with the bilinear form of SPEC.md rewritten around the lower left
+    # corner: LL + u (LR - LL) + v (UL - LL) + u v (LL - LR - UL + UR), whose last
+    # term vanishes for the usual parallelogram viewport. Computed in float64
+    # whatever the render precision.
+    ll, lr, ul, ur, eye = (
+        np.asarray(c, dtype=np.float64)
+        for c in (rig.lower_left, rig.lower_right, rig.upper_left, rig.upper_right, rig.eye)
     )
-    eye = corner(rig.eye)
-    direction, _ = vecmath.safe_normalize(point - eye)
+    along_u, along_v, twist = lr - ll, ul - ll, ll - lr - ul + ur
+    offset = np.empty((3, len(sample)))
+    for k in range(3):
+        row = offset[k]
+        np.multiply(u, along_u[k], out=row)
+        row += v * along_v[k]
+        row += ll[k] - eye[k]
+        if twist[k] != 0:
+            row += u * v * twist[k]
+    direction, _ = vecmath.safe_normalize(offset)
+    eye = eye[:, None]
     return eye.astype(dtype), direction.astype(dtype), sample

@@ -242,12 +242,10 @@ class Geometry:
             g = s.normal if s.geometric is None else s.geometric
             if mine.size == n:  # one kind of primitive hit: no scatter needed
                 return Surface(point=s.point, normal=s.normal, band=s.band, geometric=g)
-            point[:, mine], normal[:, mine], band[mine], geometric[:, mine] = (
-                s.point,
-                s.normal,
-                s.band,
-                g,
-            )
+            vecmath.put_columns(point, mine, s.point)
+            vecmath.put_columns(normal, mine, s.normal)
+            vecmath.put_columns(geometric, mine, g)
+            band[mine] = s.band
         return Surface(point=point, normal=normal, band=band, geometric=geometric)
 
     # ----------------------------------------------------------------------------------

@@ -120,17 +120,21 @@ def offset_origin(point: NDArray, normal: NDArray, band: NDArray) -> NDArray:
     point : (3, N) float
         Surface points.
     normal : (3, N) float
-        Unit normals on the side the new rays leave from.
+        Unit geometric normals on the side the new rays leave from.
     band : (N,) float
         Each point's error band (:class:`raytracer.shapes.Surface`).
 
     Returns
     -------
     (3, N) float
-        ``point + band * normal``, each coordinate then rounded one more float away
-        in the direction of the normal (pbrt-v4's ``OffsetRayOrigin``), so the
-        addition's own rounding cannot land back inside the band.
+        ``point + band * normal``.
+
+    Notes
+    -----
+    pbrt-v4's ``OffsetRayOrigin`` also rounds each coordinate one float further
+    out, so that the addition's own rounding (at most ``u |p_i|`` per component)
+    cannot land the origin back inside the error box. Here every primitive's band
+    is twice its error bound, and each bound already holds at least
+    ``gamma_3 sum_i |n_i| |p_i|``, so the spare half covers that rounding.
     """
-    moved = point + band * normal
-    toward = np.where(normal > 0, np.inf, np.where(normal < 0, -np.inf, moved))
-    return np.nextafter(moved, toward)
+    return point + band * normal

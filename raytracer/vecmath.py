@@ -35,6 +35,12 @@ def add_columns(v: NDArray, idx: NDArray, values: NDArray) -> None:
         np.add.at(row, idx, add)
 
 
+def put_columns(v: NDArray, idx: NDArray, values: NDArray) -> None:
+    """``v[:, idx] = values``, row by row (as :func:`add_columns`, for speed)."""
+    for row, value in zip(v, values, strict=True):
+        row.put(idx, value)
+
+
 def dot(a: NDArray, b: NDArray) -> NDArray:
     """Dot products of corresponding vectors: ``(3, ...) x (3, ...) -> (...)``.
 

@@ -75,45 +75,61 @@ class RoundSpheres:
 
 @dataclass(frozen=True)
 class Ellipsoids:
-    """Unit spheres under general affine maps; see :mod:`raytracer.shapes.ellipsoids`."""
+    """Unit spheres under general affine maps; see :mod:`raytracer.shapes.ellipsoids`.
+
+    The maps are stored component-major, ``(3, 4, P)``, so that gathering those of
+    N rays' primitives is twelve 1-D takes, and are handed to the kernels as
+    ``(N, 3, 4)`` views whose ``[..., i, j]`` are contiguous.
+    """
 
     ids: NDArray
-    world_from_object: NDArray  # (P, 3, 4)
-    object_from_world: NDArray  # (P, 3, 4)
+    world_cm: NDArray  # (3, 4, P) world_from_object
+    object_cm: NDArray  # (3, 4, P) object_from_world
     material: NDArray
+
+    @classmethod
+    def of(cls, ids, world_from_object, object_from_world, material) -> Ellipsoids:
+        """From ``(P, 3, 4)`` maps."""
+        return cls(
+            ids,
+            np.ascontiguousarray(world_from_object.transpose(1, 2, 0)),
+            np.ascontiguousarray(object_from_world.transpose(1, 2, 0)),
+            material,
+        )
+
+    def _maps(self, cm: NDArray, prims) -> NDArray:
+        return cm.take(prims, axis=2).transpose(2, 0, 1)
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Tight boxes ``(lo, hi)``: the half extent along axis i is ``|row_i(L)|``."""
-        centre = self.world_from_object[:, :, 3]
-        half = np.sqrt(np.sum(self.world_from_object[:, :, :3] ** 2, axis=2))
+        centre = self.world_cm[:, 3].T
+        half = np.sqrt(np.sum(self.world_cm[:, :3] ** 2, axis=1)).T
         return centre - half, centre + half
 
     def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(P, N)`` of N rays on every ellipsoid."""
-        return ellipsoids.intersect(
-            self.object_from_world[:, None], origins, directions, t_min, t_max
-        )
+        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
+        return ellipsoids.intersect(maps, origins, directions, t_min, t_max)
 
     def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(M,)`` of M (ellipsoid, ray) pairs."""
-        return ellipsoids.intersect(
-            self.object_from_world.take(prims, axis=0), origins, directions, t_min, t_max
-        )
+        maps = self._maps(self.object_cm, prims)
+        return ellipsoids.intersect(maps, origins, directions, t_min, t_max)
 
     def select(self, which: NDArray) -> Ellipsoids:
         """The ellipsoids at local indices ``which`` as a kind of their own."""
         return Ellipsoids(
             self.ids[which],
-            self.world_from_object[which],
-            self.object_from_world[which],
+            self.world_cm.take(which, axis=2),
+            self.object_cm.take(which, axis=2),
             self.material[which],
         )
 
     def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the ellipsoid each hit."""
         return ellipsoids.surface(
-            self.world_from_object.take(prims, axis=0),
-            self.object_from_world.take(prims, axis=0),
+            self._maps(self.world_cm, prims),
+            self._maps(self.object_cm, prims),
             origins,
             directions,
             t,
@@ -158,12 +174,7 @@ def kinds_of(world: World) -> list:
         if not is_round.all():
             e = ~is_round
             out.append(
-                Ellipsoids(
-                    ids=ids[e],
-                    world_from_object=s.world_from_object[e],
-                    object_from_world=s.object_from_world[e],
-                    material=s.material[e],
-                )
+                Ellipsoids.of(ids[e], s.world_from_object[e], s.object_from_world[e], s.material[e])
             )
     if world.triangles.count:
         from raytracer.shapes.triangles import TriangleShapes

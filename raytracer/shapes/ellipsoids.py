@@ -137,16 +137,15 @@ def surface(
     normal, normal_length = vecmath.safe_normalize(normal_raw)
 
     g3, g5 = gamma(3, dtype), gamma(5, dtype)
-    w_lin = np.abs(world_from_object[:, :, :3])  # (N, 3, 3)
     abs_p_obj = np.abs(p_obj)
-    # World-space error of the point, per component.
-    world_error = (g3 + (1 + g3) * g5) * np.einsum("nij,jn->in", w_lin, abs_p_obj) + g3 * np.abs(
-        world_from_object[:, :, 3].T
-    )
+    # World-space error of the point, per component: sum_j |W_ij| |p_j| with the
+    # point's own gamma_5, plus gamma_3 of the whole affine map's terms.
+    abs_world = np.abs(world_from_object)
+    world_error = (g3 + (1 + g3) * g5) * vecmath.transform_vectors(abs_world, abs_p_obj)
+    world_error += g3 * vecmath.transform_points(abs_world, np.zeros_like(abs_p_obj))
     along_normal = vecmath.dot(np.abs(normal), world_error)
     # Object-space rounding when the spawned origin is mapped back, radially.
-    a_abs = np.abs(object_from_world)
-    back_error = g3 * (np.einsum("nij,jn->in", a_abs[:, :, :3], np.abs(point)) + a_abs[:, :, 3].T)
+    back_error = g3 * vecmath.transform_points(np.abs(object_from_world), np.abs(point))
     radial = vecmath.dot(abs_p_obj, back_error) + 4 * gamma(1, dtype)
     band = 2.0 * (along_normal + radial / np.maximum(normal_length, np.finfo(dtype).tiny))
     return Surface(point=point, normal=normal, band=band)

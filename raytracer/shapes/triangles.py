@@ -66,6 +66,9 @@ from raytracer.shapes.common import Surface, gamma
 # The ray frame: permutation and shear
 
 
+_NEXT_AXIS = np.array([1, 2, 0], dtype=np.intp)
+
+
 def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """The permutation of the ray frame: ``kz`` the axis of the largest ``|d_i|``.
 
@@ -94,10 +97,9 @@ def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     kz = one.astype(np.intp)
     kz += two
     kz += two
-    kx = kz + 1
-    kx[kx == 3] = 0
-    ky = kx + 1
-    ky[ky == 3] = 0
+    # A table look-up: ``(kz + 1) % 3`` and masked stores ran 5-10 times slower.
+    kx = _NEXT_AXIS.take(kz)
+    ky = _NEXT_AXIS.take(kx)
     return kx, ky, kz
 
 
@@ -121,12 +123,17 @@ def shear_factors(dx: NDArray, dy: NDArray, dz: NDArray) -> tuple[NDArray, NDArr
     direction; zero factors then give ``t = 0``, which the ``t > delta_t`` test
     rejects, so such rays never hit (and nothing divides by zero).
     """
-    ok = dz != 0
-    sx = np.divide(dx, dz, out=np.zeros_like(dz), where=ok)
-    np.negative(sx, out=sx)
-    sy = np.divide(dy, dz, out=np.zeros_like(dz), where=ok)
-    np.negative(sy, out=sy)
-    sz = np.divide(1, dz, out=np.zeros_like(dz), where=ok)
+    zero = dz == 0
+    if zero.any():
+        safe = np.where(zero, 1, dz)
+        sx, sy, sz = -dx / safe, -dy / safe, 1 / safe
+        sz[zero] = 0  # dx = dy = 0 there already: |d_z| is the largest component
+    else:
+        sx = np.divide(dx, dz)
+        np.negative(sx, out=sx)
+        sy = np.divide(dy, dz)
+        np.negative(sy, out=sy)
+        sz = np.divide(1, dz)
     return sx, sy, sz
 
 
