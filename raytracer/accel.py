@@ -1,19 +1,19 @@
 """A bounding volume hierarchy, built and traversed with whole-array operations.
 
-Brute force costs rays x primitives. The BVH here cuts that in two steps, both
-vectorised, so that Python only ever loops over tree levels and over leaves:
+Brute force costs rays x primitives. The BVH here replaces most primitive tests
+by box tests, all vectorised, so that Python only loops over tree levels:
 
-1. **Packets against nodes.** Consecutive rays of a batch are spatially coherent
-   (camera rays come in pixel blocks, and compaction keeps their order), so they
-   are grouped into packets of ``packet_size``. Each packet is bounded by the box
-   of its origins and the interval of its inverse directions, and the packets
-   descend the tree breadth first as ``(packet, node)`` pairs with an interval
-   slab test (Boulos et al., "Interval arithmetic for ray packets"). What reaches
-   a leaf becomes a ``(leaf, packet)`` candidate.
-2. **Rays against a leaf.** For each leaf, the rays of its candidate packets are
-   slab-tested one by one against the leaf's box (dropping those whose nearest
-   hit so far is closer than the box) and the survivors are tested against the
-   leaf's primitives as one dense ``(L, N)`` array pass.
+1. **Traversal** (:func:`traverse`) goes breadth first, one tree level per step,
+   over ``(packet, node)`` and ``(ray, node)`` pairs. Consecutive rays of a batch
+   are spatially coherent (camera rays come in pixel blocks, and compaction
+   keeps their order), so runs of ``PACKET_SIZE`` rays whose directions agree
+   travel together as a packet, bounded by the box of their origins and the
+   interval of their inverse directions and slab-tested with interval arithmetic
+   (Boulos et al., "Interval arithmetic for ray packets"); other rays go alone.
+   At a leaf a packet is split into its rays, each slab-tested on its own. The
+   result is every ``(ray, leaf)`` pair whose box the ray's segment meets.
+2. **Leaves** are then tested as flat ``(ray, primitive)`` lists by the caller
+   (:class:`raytracer.intersect.Geometry`), nearest-entered leaves first.
 
 The build uses the binned surface area heuristic (SAH), with leaves of at most
 ``leaf_size`` primitives.

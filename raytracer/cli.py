@@ -143,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive,
         default=None,
         metavar="MB",
-        help="memory budget of one tile in MiB; tiles are sized from it (default: 256)",
+        help="working memory of each rendering process in MiB; tiles hold at most 32k "
+        "rays (the cache-friendly size) and fewer when this budget asks (default: 256)",
     )
     p.add_argument(
         "--smooth",

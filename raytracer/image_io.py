@@ -23,11 +23,20 @@ FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy"
 
 
 def check_output_path(path: str | Path) -> str:
-    """The format for ``path``, or ValueError naming the supported extensions."""
-    suffix = Path(path).suffix.lower()
+    """The format for ``path``; ValueError if the extension or the folder is wrong.
+
+    Called before rendering, so that a typo costs nothing.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
     if suffix not in FORMATS:
         known = ", ".join(sorted(FORMATS))
         raise ValueError(f"cannot tell the image format of '{path}': use one of {known}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
+    if path.is_dir():
+        raise ValueError(f"cannot write '{path}': it is a folder")
     return FORMATS[suffix]
 
 

@@ -158,6 +158,10 @@ def render_tile(
         )
     stats.count("camera", n_samples)
     rays = _Rays(origin, direction, 0.0, np.ones(n_samples), sample)
+    # A viewport point at the eye gives no direction: such a ray sees nothing.
+    pointless = ~direction.any(axis=0)
+    if pointless.any():
+        rays = rays.take(np.flatnonzero(~pointless))
 
     for bounce in range(plan.depth + 1):
         with stats.timer("closest"):

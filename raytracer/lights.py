@@ -105,7 +105,12 @@ def point(
         base = dist + deaddistance
         if falloff > 0:
             base = np.maximum(base, MAX_ATTENUATION ** (-1.0 / falloff))
-        intensity = color * np.power(base, -falloff)
+            attenuation = np.power(base, -falloff)
+        else:
+            # A negative falloff grows with distance: cap it the same way.
+            with np.errstate(over="ignore"):
+                attenuation = np.minimum(np.power(base, -falloff), MAX_ATTENUATION)
+        intensity = color * attenuation
     u = float(np.finfo(dtype).eps) / 2
     scale = np.abs(light).max() + np.abs(points).max(axis=0) + dist
     margin = SHADOW_MARGIN_ULPS * u * scale
