@@ -7,7 +7,7 @@ Pixel ``(x, y)`` of a ``W x H`` image, with ``k x k`` samples, has sample
 
 on the viewport ``P(u, v) = (1-u)[(1-v) LL + v UL] + u[(1-v) LR + v UR]``; its
 ray leaves the eye towards P. With jitter, ``0.5`` becomes a uniform random
-number per sample.
+number per sample, a function of the seed and the sample's place in the image.
 
 A tile's samples are laid out as a sub-pixel image of ``(h k) x (w k)``; the
 *sample index* of a ray is its flat position in that image, which is what the
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import vecmath
+from raytracer import sampling, vecmath
 from raytracer.world import CameraRig
 
 BLOCK = 8
@@ -68,7 +68,7 @@ def camera_rays(
     k: int,
     *,
     dtype=np.float64,
-    rng: np.random.Generator | None = None,
+    jitter_seed: int | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """The primary rays of every sample of every pixel of a tile.
 
@@ -84,9 +84,10 @@ def camera_rays(
         Samples per pixel edge (``k * k`` per pixel).
     dtype : numpy dtype
         Of the returned arrays.
-    rng : numpy.random.Generator or None
-        Jitter the samples inside their grid cells with it; None for the regular
-        grid of SPEC.md.
+    jitter_seed : int or None
+        Jitter the samples inside their grid cells, with offsets drawn from this
+        seed and each sample's place in the whole image (so any tiling gives the
+        same rays, :mod:`raytracer.sampling`); None for the regular grid of SPEC.md.
 
     Returns
     -------
@@ -113,10 +114,13 @@ def camera_rays(
     row, col = np.divmod(sample, sub_cols)
     y, j = np.divmod(row, k)
     x, i = np.divmod(col, k)
-    if rng is None:
+    if jitter_seed is None:
         du = dv = 0.5
     else:
-        du, dv = rng.random(len(sample)), rng.random(len(sample))
+        # The sample's flat index among all W k x H k sub-pixels of the image.
+        index = ((tile.y0 + y) * k + j) * (width * k) + (tile.x0 + x) * k + i
+        du = sampling.uniform(jitter_seed, 0, index)
+        dv = sampling.uniform(jitter_seed, 1, index)
     u = (tile.x0 + x + (i + du) / k) / width
     v = 1.0 - (tile.y0 + y + (j + dv) / k) / height
 

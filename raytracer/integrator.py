@@ -147,14 +147,13 @@ def render_tile(
     buffers = {name: np.zeros((3, n_samples)) for name in names}
 
     with stats.timer("camera"):
-        rng = _tile_rng(settings, tile) if settings.jitter else None
         origin, direction, sample = camera_rays(
             world.camera,
             tile,
             (settings.width, settings.height),
             k,
             dtype=settings.dtype,
-            rng=rng,
+            jitter_seed=settings.seed if settings.jitter else None,
         )
     stats.count("camera", n_samples)
     rays = _Rays(origin, direction, 0.0, np.ones(n_samples), sample)
@@ -196,12 +195,6 @@ def render_tile(
         if terms:
             images["beauty"] = sum(images[name] for name in TERMS)
     return images
-
-
-def _tile_rng(settings: Settings, tile: Tile) -> np.random.Generator:
-    """A generator that depends only on the seed and the tile, not on the workers."""
-    key = (tile.y0 * settings.width + tile.x0, tile.width, tile.height)
-    return np.random.default_rng(np.random.SeedSequence([settings.seed, *key]))
 
 
 def _hit_points(geometry: Geometry, rays: _Rays, hits: Hits) -> _HitPoints:

@@ -276,16 +276,19 @@ def degenerate(v0: NDArray, v1: NDArray, v2: NDArray) -> NDArray:
     >>> degenerate(z, x, y).tolist(), degenerate(z, x, 2 * x).tolist()
     ([False], [True])
     """
-    a = [v1[i] - v0[i] for i in range(3)]
-    b = [v2[i] - v0[i] for i in range(3)]
-    g = gamma(5, np.result_type(v0, v1, v2))
-    flat = np.ones(np.broadcast_shapes(v0.shape[1:], v1.shape[1:], v2.shape[1:]), dtype=bool)
-    for i in range(3):
-        j, k = (i + 1) % 3, (i + 2) % 3
-        p, q = a[j] * b[k], a[k] * b[j]
-        flat &= np.abs(p - q) <= g * (np.abs(p) + np.abs(q))
     finite = np.isfinite(v0).all(axis=0) & np.isfinite(v1).all(axis=0)
     finite &= np.isfinite(v2).all(axis=0)
+    g = gamma(5, np.result_type(v0, v1, v2))
+    flat = np.ones(finite.shape, dtype=bool)
+    # Non-finite corners (flagged anyway) and products beyond the float range give
+    # inf and NaN here, compared as "not flat"; they must not raise or warn.
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = [v1[i] - v0[i] for i in range(3)]
+        b = [v2[i] - v0[i] for i in range(3)]
+        for i in range(3):
+            j, k = (i + 1) % 3, (i + 2) % 3
+            p, q = a[j] * b[k], a[k] * b[j]
+            flat &= np.abs(p - q) <= g * (np.abs(p) + np.abs(q))
     return flat | ~finite
 
 

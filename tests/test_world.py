@@ -1,0 +1,265 @@
+"""Flattening a scene into world arrays: placement (SPEC.md section 1), errors, warnings."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from raytracer import world as world_module
+from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.scene import load_scene, parse_scene
+from raytracer.world import flatten
+
+HEAD = "(Material m (color 1 1 1) (ml 1))\n(Sphere s (material m))\n(Camera c)\n"
+
+
+def flat(text, path="t.scd"):
+    """Parse and flatten; the text must give no warning (warnings are errors here)."""
+    return flatten(parse_scene(text, path=path))
+
+
+def flatten_error(text):
+    scene = parse_scene(text, path="t.scd")
+    with pytest.raises(SceneError) as info:
+        flatten(scene)
+    return info.value
+
+
+def affine(m):
+    """A (3, 4) affine map as a 4x4 matrix."""
+    return np.vstack([m, [0, 0, 0, 1]])
+
+
+# --------------------------------------------------------------------------------------
+# Spheres
+
+
+def test_a_sphere_is_the_unit_sphere_with_the_radius_folded_in():
+    w = flat(
+        "(Material m (color 1 1 1)) (Sphere s (radius 2) (material m)) (Camera c)"
+        "(G g (I c1 c) (I s1 s (T 1 2 3))) (Render g)"
+    )
+    assert w.spheres.count == 1
+    np.testing.assert_array_equal(
+        w.spheres.world_from_object[0], [[2, 0, 0, 1], [0, 2, 0, 2], [0, 0, 2, 3]]
+    )
+    np.testing.assert_allclose(
+        affine(w.spheres.object_from_world[0]) @ affine(w.spheres.world_from_object[0]),
+        np.eye(4),
+        atol=1e-15,
+    )
+
+
+def test_an_ellipsoid_from_a_scale_and_a_rotation():
+    w = flat(
+        "(Material m (color 1 1 1)) (Sphere s (radius 2) (material m)) (Camera c)"
+        "(G g (I c1 c) (I s1 s (S 1 2 3) (R 90 0 0 1) (T 0 0 -5))) (Render g)"
+    )
+    m = w.spheres.world_from_object[0]
+    # Radius 2 then S: semi-axes 2, 4, 6; the rotation turns x onto y and y onto -x.
+    np.testing.assert_allclose(m, [[0, -4, 0, 0], [2, 0, 0, 0], [0, 0, 6, -5]], atol=1e-15)
+    lo, hi = w.spheres.bounds()
+    np.testing.assert_allclose(lo[0], [-4, -2, -11], atol=1e-15)
+    np.testing.assert_allclose(hi[0], [4, 2, 1], atol=1e-15)
+
+
+def test_materials_are_indexed_by_the_sphere():
+    w = flat(
+        "(Material a (color 1 0 0) (ma .1)) (Material b (color 0 1 0) (ml .7) (ms .2))"
+        "(Sphere sa (material a)) (Sphere sb (material b)) (Camera c)"
+        "(G g (I c1 c) (I x sb) (I y sa) (I z sb)) (Render g)"
+    )
+    names = w.materials.names
+    assert [names[i] for i in w.spheres.material] == ["b", "a", "b"]
+    b = names.index("b")
+    assert w.materials.color[b].tolist() == [0, 1, 0]
+    assert (w.materials.ml[b], w.materials.ms[b], w.materials.mr[b]) == (0.7, 0.2, 0.2)
+
+
+# --------------------------------------------------------------------------------------
+# Lights
+
+
+def test_a_point_light_sits_at_the_image_of_the_origin():
+    w = flat(
+        HEAD + "(Light p (type 2) (color .1 .2 .3) (falloff 2) (deaddistance .5))"
+        "(G g (I c1 c) (I p1 p (S 5 5 5) (R 30 1 0 0) (T 1 2 3))) (Render g)"
+    )
+    lights = w.lights
+    assert lights.point_position.tolist() == [[1.0, 2.0, 3.0]]
+    assert lights.point_color.tolist() == [[0.1, 0.2, 0.3]]
+    assert lights.point_falloff.tolist() == [2.0]
+    assert lights.point_deaddistance.tolist() == [0.5]
+
+
+def test_a_directional_light_travels_along_the_transformed_minus_z():
+    w = flat(
+        HEAD + "(Light d (type 1) (color 1 1 1))"
+        "(G g (I c1 c) (I d1 d (S 3 3 3) (R 90 1 0 0) (T 7 7 7))) (Render g)"
+    )
+    # R_x(90) takes (0, 0, -1) to (0, 1, 0); the scale is normalised away and the
+    # translation does not act on a direction.
+    np.testing.assert_allclose(w.lights.directional_direction, [[0, 1, 0]], atol=1e-15)
+    w = flat(HEAD + "(Light d (type 1) (color 1 1 1)) (G g (I c1 c) (I d1 d)) (Render g)")
+    assert w.lights.directional_direction.tolist() == [[0.0, 0.0, -1.0]]
+
+
+def test_a_directional_light_under_a_non_uniform_scale_is_normalised():
+    w = flat(
+        HEAD + "(Light d (type 1) (color 1 1 1))"
+        "(G g (I c1 c) (I d1 d (R 45 0 1 0) (S 1 1 4))) (Render g)"
+    )
+    # R_y(45) (0, 0, -1) = (-s, 0, -s) with s = 1/sqrt(2); S then gives (-s, 0, -4 s).
+    expected = np.array([-1.0, 0.0, -4.0]) / math.sqrt(17)
+    np.testing.assert_allclose(w.lights.directional_direction[0], expected, atol=1e-15)
+
+
+def test_ambient_colours_add_up():
+    w = flat(
+        HEAD + "(Light a (type 0) (color .1 .2 .3)) (Light b (type 0) (color .4 0 0))"
+        "(G g (I c1 c) (I a1 a) (I b1 b) (I a2 a (T 5 5 5))) (Render g)"
+    )
+    np.testing.assert_allclose(w.lights.ambient, [0.6, 0.4, 0.6], rtol=1e-15)
+    assert len(w.lights.point_position) == 0 and len(w.lights.directional_direction) == 0
+
+
+def test_course_scene1_directional_light_uses_a_singular_xform(course_scene):
+    # Its Xform has the bottom row 0 0 0 0; "points toward (.5,.5,-.5)" says the file.
+    w = flatten(load_scene(course_scene("scene1.scd")))
+    np.testing.assert_allclose(
+        w.lights.directional_direction, [np.array([1, 1, -1]) / math.sqrt(3)], atol=1e-15
+    )
+    assert w.lights.point_position.tolist() == [[0.0, 0.0, -14.0]]
+    assert w.lights.ambient.tolist() == [0.5, 0.2, 0.2]
+
+
+def test_type_3_lights_are_ignored_with_one_warning_per_light():
+    text = HEAD + "(Light sp (type 3) (color 1 1 1))\n(G g (I c1 c) (I a sp) (I b sp))\n(Render g)"
+    scene = parse_scene(text, path="t.scd")
+    with pytest.warns(SceneWarning) as record:
+        w = flatten(scene)
+    assert [str(r.message) for r in record] == [
+        "t.scd:4:1: light 'sp' is of type 3 (a spot or area light), which the course never "
+        "defined; it is ignored"
+    ]
+    assert len(w.lights.point_position) == len(w.lights.directional_direction) == 0
+    assert w.lights.ambient.tolist() == [0, 0, 0]
+
+
+# --------------------------------------------------------------------------------------
+# The camera
+
+
+def test_the_camera_eye_and_corners_are_mapped_by_the_instance_matrix():
+    w = flat(
+        "(Material m (color 1 1 1)) (Sphere s (material m))"
+        "(Camera c (l -1) (r 2) (b -3) (t 4) (n 5))"
+        "(G g (I c1 c (R 90 0 1 0) (T 1 2 3))) (Render g)"
+    )
+    # R_y(90) maps (x, y, z) to (z, y, -x); the corners are (l|r, b|t, -n) first.
+    cam = w.camera
+    np.testing.assert_allclose(cam.eye, [1, 2, 3], atol=1e-15)
+    np.testing.assert_allclose(cam.lower_left, [-5 + 1, -3 + 2, 1 + 3], atol=1e-14)
+    np.testing.assert_allclose(cam.lower_right, [-5 + 1, -3 + 2, -2 + 3], atol=1e-14)
+    np.testing.assert_allclose(cam.upper_left, [-5 + 1, 4 + 2, 1 + 3], atol=1e-14)
+    np.testing.assert_allclose(cam.upper_right, [-5 + 1, 4 + 2, -2 + 3], atol=1e-14)
+
+
+def test_camera_defaults():
+    # l = b = -0.33, r = t = 0.33, n = -1: the viewport is at z = +1.
+    w = flat(HEAD + "(G g (I c1 c)) (Render g)")
+    cam = w.camera
+    assert cam.eye.tolist() == [0, 0, 0]
+    assert cam.lower_left.tolist() == [-0.33, -0.33, 1.0]
+    assert cam.upper_right.tolist() == [0.33, 0.33, 1.0]
+
+
+def test_the_last_camera_met_wins():
+    w = flat(
+        HEAD + "(G sub (I c2 c (T 0 0 7)))"
+        "(G g (I c1 c (T 0 0 1)) (I s1 sub) (I c3 c (T 0 0 3)) (I s2 sub)) (Render g)"
+    )
+    # Depth first in file order: c1, c2, c3, c2 again: the last is c2 at z = 7.
+    assert w.camera.eye.tolist() == [0, 0, 7]
+    w = flat(HEAD + "(G sub (I c2 c (T 0 0 7))) (G g (I s1 sub) (I c3 c (T 0 0 3))) (Render g)")
+    assert w.camera.eye.tolist() == [0, 0, 3]
+
+
+# --------------------------------------------------------------------------------------
+# Errors, each with its file:line:col
+
+
+def test_a_singular_transform_on_a_sphere_names_the_transform():
+    err = flatten_error(HEAD + "(G g (I c1 c)\n  (I s1 s (T 1 0 0) (S 0 1 1)))\n(Render g)")
+    assert err.where == Location("t.scd", 5, 21)  # the '(' of (S 0 1 1)
+    assert str(err).startswith("t.scd:5:21: singular transform")
+    assert "'s1'" in err.message
+
+
+def test_a_transform_singular_to_rounding_is_refused_too():
+    err = flatten_error(HEAD + "(G g (I c1 c) (I s1 s (S 1 1 1e-15)))\n(Render g)")
+    assert str(err).startswith("t.scd:4:15: singular transform")
+
+
+def test_no_camera_in_the_rendered_group():
+    text = HEAD + "(G other (I c1 c))\n(G g (I s1 s))\n(Render g)"
+    err = flatten_error(text)
+    assert err.where == Location("t.scd", 6, 1)  # the Render command
+    assert "no camera" in err.message and "'g'" in err.message
+
+
+def test_a_directional_light_whose_transform_kills_its_direction():
+    err = flatten_error(
+        HEAD + "(Light d (type 1) (color 1 1 1))\n(G g (I c1 c) (I d1 d (S 1 1 0)))\n(Render g)"
+    )
+    assert err.where == Location("t.scd", 5, 15)  # the instance
+    assert "direction" in err.message and "'d1'" in err.message
+
+
+def test_a_nearly_singular_transform_warns_with_its_location():
+    scene = parse_scene(HEAD + "(G g (I c1 c) (I s1 s (S 1 1 1e-11)))\n(Render g)", path="t.scd")
+    with pytest.warns(SceneWarning, match=r"^t\.scd:4:15: nearly singular transform") as record:
+        w = flatten(scene)
+    assert len(record) == 1 and "1e+11" in str(record[0].message)
+    assert w.spheres.count == 1
+
+
+def test_a_thin_but_well_conditioned_ellipsoid_gives_no_warning():
+    # Condition number 1e6, like the course's floor (S 1000 .001 1000): fine in float64.
+    w = flat(HEAD + "(G g (I c1 c) (I s1 s (S 1000 .001 1000)))\n(Render g)")
+    assert w.spheres.count == 1
+
+
+def test_a_group_beyond_the_primitive_limit_is_refused_quickly():
+    lines = [HEAD, "(G g0 " + " ".join(f"(I i{j} s)" for j in range(10)) + ")"]
+    for k in range(1, 9):
+        lines.append(f"(G g{k} " + " ".join(f"(I i{j} g{k - 1})" for j in range(10)) + ")")
+    lines.append("(G root (I c1 c) (I top g8))\n(Render root)")
+    scene = parse_scene("\n".join(lines), path="t.scd")
+    started = time.perf_counter()
+    with pytest.raises(SceneError, match="expands to") as info:
+        flatten(scene)
+    assert time.perf_counter() - started < 1.0
+    # 10^8 > MAX_PRIMITIVES = 2e7 is first reached by g7 (line 12).
+    assert 10**8 > world_module.MAX_PRIMITIVES >= 10**7
+    assert str(info.value).startswith("t.scd:12:1: group 'g7' expands to 1e+08 objects")
+
+
+def test_the_primitive_limit_is_inclusive(monkeypatch):
+    # Every instanced object counts, the camera too: 1 camera + 4 spheres = 5 objects.
+    monkeypatch.setattr(world_module, "MAX_PRIMITIVES", 5)
+    four = " ".join(f"(I i{j} s)" for j in range(4))
+    assert flat(HEAD + f"(G g (I c1 c) {four})(Render g)").spheres.count == 4
+    with pytest.raises(SceneError, match="expands to 6 objects"):
+        flatten(parse_scene(HEAD + f"(G g (I c1 c) {four} (I i4 s))(Render g)", path="t.scd"))
+
+
+def test_five_thousand_nested_groups_flatten_without_recursion_error():
+    lines = [HEAD, "(G g0 (I s0 s (T 0 0 -5)))"]
+    lines += [f"(G g{k} (I i g{k - 1} (T 0 0 .001)))" for k in range(1, 5000)]
+    lines.append("(G root (I c1 c) (I top g4999))\n(Render root)")
+    w = flat("\n".join(lines))
+    assert w.spheres.count == 1
+    # -5 + 4999 * 0.001, up to the rounding of 5000 matrix products.
+    assert w.spheres.world_from_object[0, :, 3] == pytest.approx([0, 0, -0.001], abs=1e-9)
