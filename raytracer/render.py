@@ -127,7 +127,8 @@ def render_terms(scene: Scene | World | str | Path, **options) -> dict[str, NDAr
     Takes the same options as :func:`render`. The images are ``"ambient"``,
     ``"diffuse"``, ``"specular"`` (of what the camera rays hit directly),
     ``"reflection"`` (everything that arrives through mirror bounces) and
-    ``"beauty"``, their sum: the image :func:`render` returns.
+    ``"beauty"``, their sum: the image :func:`render` returns, up to the rounding
+    of adding the terms in another order (about 1e-16).
     """
     return render_full(scene, terms=True, **options).terms
 
