@@ -231,12 +231,20 @@ def safe_inverse(directions: NDArray) -> NDArray:
     Slab tests divide by direction components; a zero one would give
     ``0 * inf = NaN`` for an origin on a slab plane (ROBUSTNESS.md HC11). The floor
     ``2^(-maxexp/3)`` keeps ``(box - origin) / d`` finite for any coordinate below
-    ``2^(2 maxexp / 3)`` (1e205 in float64), and a ray that runs inside a box face
-    still counts as inside.
+    ``2^(2 maxexp / 3)`` (1e205 in float64). Components at the floor (zeros, of
+    either sign, and anything smaller) are *parallel* to their slabs, and the
+    slab tests below treat them exactly: such a ray is inside the slab at every
+    ``t`` if its origin is (a ray running in a box face included), and never if not.
     """
     finfo = np.finfo(directions.dtype)
     floor = directions.dtype.type(2.0 ** -(finfo.maxexp // 3))
     return 1.0 / np.copysign(np.maximum(np.abs(directions), floor), directions)
+
+
+def _parallel(inverse: NDArray) -> NDArray:
+    """Where :func:`safe_inverse` met a zero (or smaller than its floor) component."""
+    finfo = np.finfo(inverse.dtype)
+    return np.abs(inverse) >= inverse.dtype.type(2.0 ** (finfo.maxexp // 3))
 
 
 @dataclass(frozen=True)
@@ -368,6 +376,10 @@ class _RayBounds:
         self.t_min = np.broadcast_to(t_min, inverse.shape[1:])
         self.t_max = np.broadcast_to(t_max, inverse.shape[1:])
         self.count = inverse.shape[1]
+        # Per axis, which rays run parallel to its slabs (None: none does, the
+        # common case, which then costs nothing extra).
+        parallel = _parallel(inverse)
+        self.parallel = [p if p.any() else None for p in parallel]
 
     def slab(self, bvh: BVH, ray: NDArray, node: NDArray) -> tuple[NDArray, NDArray]:
         """Slab test of rays against node boxes: (entry, hit), one per pair."""
@@ -376,10 +388,18 @@ class _RayBounds:
         for k in range(3):
             o = self.origins[k, 0] if self.shared else self.origins[k].take(ray)
             inv = self.inverse[k].take(ray)
-            t0 = (bvh.lo_t[k].take(node) - o) * inv
-            t1 = (bvh.hi_t[k].take(node) - o) * inv
-            np.maximum(enter, np.minimum(t0, t1), out=enter)
-            np.minimum(leave, np.maximum(t0, t1), out=leave)
+            lo, hi = bvh.lo_t[k].take(node), bvh.hi_t[k].take(node)
+            t0 = (lo - o) * inv
+            t1 = (hi - o) * inv
+            near, far = np.minimum(t0, t1), np.maximum(t0, t1, out=t1)
+            if self.parallel[k] is not None:
+                # Parallel to the slabs: inside for every t, or never.
+                parallel = self.parallel[k].take(ray)
+                inside = (lo <= o) & (o <= hi)
+                near = np.where(parallel, np.where(inside, -np.inf, np.inf), near)
+                far = np.where(parallel, np.where(inside, np.inf, -np.inf), far)
+            np.maximum(enter, near, out=enter)
+            np.minimum(leave, far, out=leave)
         return enter, enter <= leave * far_growth(leave.dtype)
 
 
@@ -406,6 +426,10 @@ class _PacketBounds:
         self.t_hi = np.maximum.reduceat(rays.t_max, starts)
         self.positive = self.i_lo > 0
         self.free = ~self.positive & ~(self.i_hi < 0)
+        # An axis some ray of the packet runs parallel to constrains nothing.
+        for k, parallel in enumerate(rays.parallel):
+            if parallel is not None:
+                self.free[k] |= np.logical_or.reduceat(parallel, starts)
         # For d > 0 a slab is entered at (lo - o) / d, earliest for the largest o,
         # and left at (hi - o) / d, latest for the smallest o; mirrored for d < 0.
         self.near_o = np.where(self.positive, o_hi, o_lo)

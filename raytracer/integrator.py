@@ -202,7 +202,9 @@ def _hit_points(geometry: Geometry, rays: _Rays, hits: Hits) -> _HitPoints:
     # Turn normals to face the incoming ray (SPEC.md: flipped when it arrives from
     # inside); every spawned ray then leaves on that side of the surface. The
     # geometric normal decides the side; a smooth shading normal follows it.
-    flip = np.where(vecmath.dot(surface.geometric, rays.direction) > 0, -1.0, 1.0)
+    flip = np.where(vecmath.dot(surface.geometric, rays.direction) > 0, -1.0, 1.0).astype(
+        surface.normal.dtype
+    )
     leave = flip * surface.geometric
     normal = flip * surface.normal
     return _HitPoints(

@@ -117,7 +117,9 @@ def highlight(normal: NDArray, to_light: NDArray, view: NDArray, msp: NDArray) -
     1 slightly, and ``(1 + 4e-16)^1e9`` is not 1 (ROBUSTNESS.md HC15).
     """
     cosine = np.clip(-vecmath.dot(mirror_direction(to_light, normal), view), 0.0, 1.0)
-    return np.power(cosine, msp)
+    # A huge exponent underflows to 0 off the peak: that is the right answer.
+    with np.errstate(under="ignore"):
+        return np.power(cosine, msp)
 
 
 def specular(

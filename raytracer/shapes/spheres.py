@@ -84,14 +84,11 @@ def intersect(
         disc += tmp
     np.subtract(r2, disc, out=disc)
     valid = disc >= 0
-    # c = |f|^2 - r^2. For a shared origin it is one number per sphere; otherwise
-    # b^2 - disc is the same quantity (|f|^2 = b^2 + |l|^2 for unit d) with the
-    # same rounding, in two passes instead of six.
-    if f[0].size < disc.size:
-        c = f[0] * f[0] + f[1] * f[1] + f[2] * f[2] - r2
-    else:
-        c = np.multiply(b, b)
-        c -= disc
+    # c = |f|^2 - r^2, from f itself: b^2 - disc is the same number in exact
+    # arithmetic, but rounds to tiny non-zero values where |f| = r exactly (an eye
+    # on a wall sphere of radius 1e5), which would turn into hits at t ~ 1e-11.
+    # One formula for every broadcast form keeps the BVH and brute force equal.
+    c = f[0] * f[0] + f[1] * f[1] + f[2] * f[2] - r2
 
     # q = -(b + sign(b) sqrt(disc)); lanes with disc < 0 are masked out below.
     q = np.sqrt(disc, out=disc, where=valid)
