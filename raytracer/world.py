@@ -411,15 +411,20 @@ def _add_mesh(
     if mesh.name not in out.meshes:
         out.meshes[mesh.name] = read_obj(mesh.path, where=mesh.where)
     obj = out.meshes[mesh.name]
-    corners = obj.vertices[obj.faces]  # (T, 3, 3) in the mesh's frame
-    out.triangle_vertices.append(corners @ m[:3, :3].T + m[:3, 3])
+    # Transform each vertex once and index it by face: triangles that share a
+    # corner then share its bits, which watertight intersection relies on.
+    vertices = obj.vertices @ m[:3, :3].T + m[:3, 3]
+    out.triangle_vertices.append(vertices[obj.faces])
     out.triangle_material.append(
         np.full(len(obj.faces), out.material_ids[mesh.material], dtype=np.intp)
     )
     if smooth:
-        # Normals are covectors: they map by the inverse transpose.
-        normal_map = np.linalg.inv(m[:3, :3]).T
-        out.triangle_normals.append(obj.vertex_normals()[obj.faces] @ normal_map.T)
+        # Normals are covectors: they map by the inverse transpose, then are made
+        # unit again, so a non-uniform scale does not skew the interpolation.
+        normals = obj.vertex_normals() @ np.linalg.inv(m[:3, :3])
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+        out.triangle_normals.append(normals[obj.faces])
 
 
 def _material_table(materials: list[model.Material]) -> MaterialTable:

@@ -21,9 +21,12 @@ a load, and the numbers, which must be ASCII, are checked as such: a stray
 non-ASCII byte in a ``v`` or ``f`` line is a bad number, reported at its
 ``file:line:col``. Columns count bytes.
 
-Parsing is a loop over lines that only splits them (a few milliseconds for the
-course's 10 000-line teapot); the numbers are converted by NumPy in one call per
-kind, and only when that fails is the file searched for the culprit to report.
+A file without faces is an error. When a file has several problems, the first
+one in the file is reported.
+
+Parsing is a loop over lines that only splits them; the numbers are converted
+by NumPy in one call per kind, and only when that fails is the file searched
+for the culprit to report. The course's 10 000-line teapot loads in about 15 ms.
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ from raytracer.errors import Location, SceneError
 
 # What a coordinate or an index may be made of. Python's float() and int() also
 # take "nan", "inf", "1_000" and non-ASCII digits; OBJ numbers are none of those.
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
-_INDEX = re.compile(r"[+-]?\d+")
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?", re.ASCII)
+_INDEX = re.compile(r"[+-]?\d+", re.ASCII)
 _NOT_NUMBER_CHARS = re.compile(r"[^0-9.eE+\-\s]")
 _NOT_INDEX_CHARS = re.compile(r"[^0-9+\-\s]")
 _TOKEN = re.compile(r"\S+")
@@ -166,35 +169,49 @@ def parse_obj(text: str, *, file: str = "<obj>") -> ObjMesh:
     f_size: list[int] = []  # corners of each face
     f_line: list[int] = []  # line number of each face
     f_seen: list[int] = []  # vertices read before each face (for negative indices)
+    errors: list[SceneError] = []  # the first error of each kind; the earliest is raised
     for number, line in enumerate(lines, 1):
         parts = line.split()
         if not parts:
             continue
         key = parts[0]
+        if key in ("v", "f") and len(parts) < 4:
+            if not errors:  # the first of these; later passes may find earlier ones
+                errors.append(_too_short(file, lines, number, key, len(parts) - 1))
+            continue
         if key == "v":
-            if len(parts) < 4:
-                raise SceneError(
-                    f"a vertex needs three coordinates (v x y z), got {len(parts) - 1}",
-                    _at(file, lines, number, 0),
-                )
             v_rows.append(parts[1:4])
             v_line.append(number)
         elif key == "f":
-            if len(parts) < 4:
-                raise SceneError(
-                    f"a face needs at least three vertices, got {len(parts) - 1}",
-                    _at(file, lines, number, 0),
-                )
             f_tokens.extend([p.split("/", 1)[0] for p in parts[1:]])
             f_size.append(len(parts) - 1)
             f_line.append(number)
             f_seen.append(len(v_rows))
+    size = np.array(f_size, dtype=np.intp)
+    try:
+        vertices = _vertices(v_rows, v_line, lines, file)
+    except SceneError as e:
+        errors.append(e)
+    try:
+        index = _indices(
+            f_tokens, size, np.array(f_line), np.array(f_seen), len(v_rows), lines, file
+        )
+    except SceneError as e:
+        errors.append(e)
+    if errors:
+        # Report the first problem in the file, whichever pass found it.
+        raise min(errors, key=lambda e: (e.where.line, e.where.col))
     if not f_size:
         raise SceneError("the mesh has no faces (no 'f' lines)", Location(file, 1, 1))
-    vertices = _vertices(v_rows, v_line, lines, file)
-    size = np.array(f_size, dtype=np.intp)
-    index = _indices(f_tokens, size, np.array(f_line), np.array(f_seen), len(vertices), lines, file)
     return ObjMesh(vertices=vertices, faces=_fans(index, size))
+
+
+def _too_short(file: str, lines: list[str], number: int, key: str, got: int) -> SceneError:
+    what = {
+        "v": "a vertex needs three coordinates (v x y z)",
+        "f": "a face needs at least three vertices",
+    }[key]
+    return SceneError(f"{what}, got {got}", _at(file, lines, number, 0))
 
 
 def _vertices(rows: list[list[str]], numbers: list[int], lines, file) -> NDArray:
@@ -226,6 +243,8 @@ def _vertices(rows: list[list[str]], numbers: list[int], lines, file) -> NDArray
 
 def _indices(tokens, size, line, seen, total: int, lines, file) -> NDArray:
     """The 0-based vertex index of every face corner, checked against the vertices."""
+    if not tokens:
+        return np.zeros(0, dtype=np.intp)
     face_of = np.repeat(np.arange(len(size)), size)
     raw = None
     if not _NOT_INDEX_CHARS.search(" ".join(tokens)):
@@ -234,10 +253,13 @@ def _indices(tokens, size, line, seen, total: int, lines, file) -> NDArray:
         except (ValueError, OverflowError):
             raw = None
     if raw is None:
-        bad = next(i for i, tok in enumerate(tokens) if not _INDEX.fullmatch(tok))
-        raise SceneError(
-            f"bad vertex index {tokens[bad]!r}", _corner_at(file, lines, bad, face_of, size, line)
-        )
+        for i, tok in enumerate(tokens):
+            huge = _INDEX.fullmatch(tok) and abs(int(tok)) >= 2**62
+            if not _INDEX.fullmatch(tok) or huge:
+                where = _corner_at(file, lines, i, face_of, size, line)
+                token = _TOKEN.match(lines[where.line - 1], where.col - 1).group()
+                problem = "out of range" if huge else "expected an integer"
+                raise SceneError(f"bad vertex index {token!r}: {problem}", where)
     before = seen[face_of]
     index = np.where(raw > 0, raw - 1, before + raw)
     wrong = (raw == 0) | (index < 0) | (index >= total)

@@ -41,6 +41,12 @@ so a ray that truly starts on or in front of a triangle's plane and leaves it
 is never reported as hitting it at a tiny ``t``. Ray directions are unit vectors
 (the tracer's always are), so ``t`` is a distance.
 
+Floating-point hygiene: nothing divides by zero, and no operation is invalid
+(NaN) or overflows for coordinates up to ~1e100, so the kernel runs under
+``np.errstate(all="raise")``; the one thing not guarded is gradual underflow in
+products of coordinates below ~1e-90 (subnormal results, harmless: no NaN, no
+wrong sign), which ``under="raise"`` would report.
+
 Arrays are component-major and broadcast as in :mod:`raytracer.shapes.spheres`:
 vertices ``(3, L, 1)`` against rays ``(3, N)`` give ``(L, N)`` (every triangle
 against every ray), ``(3, M)`` against ``(3, M)`` give ``(M,)`` (pairs); a
@@ -55,12 +61,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import vecmath
 from raytracer.shapes.common import Surface, gamma
+
+if TYPE_CHECKING:
+    from raytracer.world import TriangleSet
 
 # ---------------------------------------------------------------------------------------
 # The ray frame: permutation and shear
@@ -103,17 +113,27 @@ def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     return kx, ky, kz
 
 
-def _pick(x: NDArray, k: NDArray) -> NDArray:
-    """Component ``k`` of each vector of ``x (3, ...)``, broadcast against ``k``.
+class _Picker:
+    """Component ``k_j`` of each vector of ``x (3, ...)``, broadcast against ``k_j``.
 
     A flat ``take`` (measured 5-20 times faster here than ``take_along_axis`` or
-    ``choose``): ``x`` as ``(3 S,)`` and the index ``k S + position``.
+    ``choose``): ``x`` as ``(3 S,)`` and the index ``k_j S + position``. The
+    index arrays depend only on the shape of ``x`` and the axis, so they are
+    made once per call and shared by the three corners.
     """
-    inner = x.shape[1:]
-    size = int(np.prod(inner, dtype=np.intp))
-    flat = np.ascontiguousarray(x).reshape(-1)
-    position = np.arange(size, dtype=np.intp).reshape(inner)
-    return flat.take(k * size + position)
+
+    def __init__(self, k: tuple[NDArray, NDArray, NDArray]) -> None:
+        self.k = k
+        self.index: dict = {}
+
+    def __call__(self, x: NDArray, j: int, out: NDArray | None = None) -> NDArray:
+        inner = x.shape[1:]
+        index = self.index.get((inner, j))
+        if index is None:
+            size = int(np.prod(inner, dtype=np.intp))
+            index = self.k[j] * size + np.arange(size, dtype=np.intp).reshape(inner)
+            self.index[inner, j] = index
+        return np.ascontiguousarray(x).reshape(-1).take(index, out=out)
 
 
 def shear_factors(dx: NDArray, dy: NDArray, dz: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -155,21 +175,30 @@ class _Frame:
 
 def _frame(v: tuple[NDArray, NDArray, NDArray], origins: NDArray, directions: NDArray) -> _Frame:
     """Translate and permute the vertices ``v`` into each ray's frame (steps 1-2)."""
-    k = axes(directions)
-    d = [_pick(directions, kj) for kj in k]
+    # Mixed precisions compute in the wider one, in every form alike.
+    dtype = np.result_type(*v, origins, directions)
+    v = tuple(p.astype(dtype, copy=False) for p in v)
+    origins, directions = origins.astype(dtype, copy=False), directions.astype(dtype, copy=False)
+    pick = _Picker(axes(directions))
+    d = [pick(directions, j) for j in range(3)]
     shared = all(s == 1 for s in origins.shape[1:])
-    coords: list[list[NDArray]] = [[], [], []]
-    for p in v:
+    shape = np.broadcast_shapes(*(p.shape[1:] for p in v), origins.shape[1:], d[0].shape)
+    # One block for the nine coordinates, block[j, i] = axis j of corner i: fewer,
+    # larger allocations.
+    block = np.empty((3, 3, *shape), dtype=dtype)
+    o = None if shared else [pick(origins, j) for j in range(3)]
+    for i, p in enumerate(v):
         if shared:
-            # A shared origin: translate the few vertices first, then spread them
+            # A shared origin: translate the few corners first, then spread them
             # over the rays (the same subtractions as picking first).
-            moved = np.stack([p[i] - origins[i] for i in range(3)])
+            moved = np.stack([p[c] - origins[c] for c in range(3)])
             for j in range(3):
-                coords[j].append(_pick(moved, k[j]))
+                pick(moved, j, out=block[j, i])
         else:
             for j in range(3):
-                coords[j].append(np.subtract(_pick(p, k[j]), _pick(origins, k[j])))
-    return _Frame(coords[0], coords[1], coords[2], *shear_factors(*d))
+                pick(p, j, out=block[j, i])
+                block[j, i] -= o[j]
+    return _Frame(list(block[0]), list(block[1]), list(block[2]), *shear_factors(*d))
 
 
 def _shear(f: _Frame) -> None:
@@ -185,26 +214,30 @@ def _shear(f: _Frame) -> None:
 _EDGES = ((1, 2), (2, 0), (0, 1))
 
 
-def _edge_functions(x: list[NDArray], y: list[NDArray]) -> list[NDArray]:
-    """``e_i = x_p y_q - y_p x_q`` for the edges of :data:`_EDGES`."""
+def _edge_functions(x: list[NDArray], y: list[NDArray]) -> NDArray:
+    """``e_i = x_p y_q - y_p x_q`` for the edges of :data:`_EDGES`, as one ``(3, ...)`` array."""
+    e = np.empty((3, *x[0].shape), dtype=x[0].dtype)
     tmp = np.empty_like(x[0])
-    out = []
-    for p, q in _EDGES:
-        e = np.multiply(x[p], y[q])
-        e -= np.multiply(y[p], x[q], out=tmp)
-        out.append(e)
-    return out
+    for i, (p, q) in enumerate(_EDGES):
+        np.multiply(x[p], y[q], out=e[i])
+        e[i] -= np.multiply(y[p], x[q], out=tmp)
+    return e
 
 
 def _inside(e0: NDArray, e1: NDArray, e2: NDArray) -> NDArray:
-    """Whether the three edge functions share a sign (0 counts as either; NaN as none)."""
-    lo = np.minimum(e0, e1)
-    np.minimum(lo, e2, out=lo)
-    hi = np.maximum(e0, e1)
-    np.maximum(hi, e2, out=hi)
-    inside = lo >= 0
-    inside |= hi <= 0
-    return inside
+    """Whether the three edge functions share a sign (0 counts as either).
+
+    Boolean temporaries (1 byte each) ran 1.5 times faster here than ``min`` and
+    ``max`` of the floats. NaN counts as inside; the ``det`` test rejects it.
+    """
+    negative = e0 < 0
+    negative |= e1 < 0
+    negative |= e2 < 0
+    positive = e0 > 0
+    positive |= e1 > 0
+    positive |= e2 > 0
+    negative &= positive
+    return ~negative
 
 
 # ---------------------------------------------------------------------------------------
@@ -242,8 +275,8 @@ def _exact_zeros(e: list[NDArray], x: list[NDArray], y: list[NDArray]) -> None:
     error is symmetric in its factors), so they still see exact opposites.
     """
     for i, (p, q) in enumerate(_EDGES):
-        zero = np.flatnonzero(e[i] == 0)
-        if zero.size:
+        zero = np.nonzero(e[i] == 0)
+        if zero[0].size:
             xp, yq, yp, xq = x[p][zero], y[q][zero], y[p][zero], x[q][zero]
             e[i][zero] = _product_error(xp, yq) - _product_error(yp, xq)
 
@@ -294,33 +327,38 @@ def degenerate(v0: NDArray, v1: NDArray, v2: NDArray) -> NDArray:
 
 def _solve(
     f: _Frame,
-    shape: tuple[int, ...],
     t_min: NDArray | float,
     t_max: NDArray | float,
-    is_degenerate: Callable[[tuple[NDArray, ...]], NDArray],
+    is_degenerate: Callable[[_Gather], NDArray],
 ) -> NDArray:
-    """Hit distances from vertices in the ray frame (shears ``f`` in place)."""
+    """Hit distances from vertices in the ray frame (shears ``f`` in place).
+
+    ``is_degenerate`` tells, for the elements a :class:`_Gather` selects, whether
+    their triangle is degenerate.
+    """
+    shape = f.x[0].shape
+    if np.broadcast_shapes(shape, np.shape(t_min), np.shape(t_max)) != shape:
+        raise ValueError(f"t_min and t_max must broadcast to the rays' shape {shape}")
     _shear(f)
     e = _edge_functions(f.x, f.y)
     # Only elements past the sign test go on: usually a small fraction.
-    idx = np.nonzero(_inside(*e))
+    flat = np.flatnonzero(_inside(*e))
     out = np.full(shape, np.inf, dtype=f.x[0].dtype)
-    if not idx[0].size:
+    if not flat.size:
         return out
-
-    def at(a):
-        return np.broadcast_to(a, shape)[idx]
-
+    at = _Gather(flat, shape)
     x, y, z = [at(a) for a in f.x], [at(a) for a in f.y], [at(a) for a in f.z]
     e = [at(a) for a in e]
     _exact_zeros(e, x, y)
-    sz = at(f.sz)
     keep = _inside(*e)
-    keep &= ~is_degenerate(idx)
+    keep &= ~is_degenerate(at)
     det = e[0] + e[1] + e[2]
-    keep &= det != 0
+    # A ray in the triangle's plane to within ~1e-308 has no meaningful hit there, and
+    # 1 / det would overflow.
+    keep &= np.abs(det) >= np.finfo(det.dtype).tiny
 
     # Scaled hit distance, t = sum(e_i z_i) / det (pbrt-v4 section 6.5.3).
+    sz = at(f.sz)
     z = [zi * sz for zi in z]
     t_scaled = e[0] * z[0] + e[1] * z[1] + e[2] * z[2]
     inv_det = np.divide(1, det, out=np.zeros_like(det), where=keep)
@@ -328,8 +366,29 @@ def _solve(
     keep &= t > _t_error(x, y, z, e, inv_det)
     keep &= t > at(t_min)
     keep &= t < at(t_max)
-    out[tuple(i[keep] for i in idx)] = t[keep]
+    out.reshape(-1)[flat[keep]] = t[keep]
     return out
+
+
+class _Gather:
+    """The elements at flat indices ``flat`` of arrays that broadcast to ``shape``."""
+
+    def __init__(self, flat: NDArray, shape: tuple[int, ...]) -> None:
+        self.flat, self.shape = flat, shape
+        self._unravelled: tuple[NDArray, ...] | None = None
+
+    def __call__(self, a) -> NDArray:
+        a = np.asarray(a)
+        if a.shape == self.shape:
+            return a.reshape(-1).take(self.flat)
+        if a.ndim == 0:
+            return a
+        if self._unravelled is None:
+            self._unravelled = np.unravel_index(self.flat, self.shape)
+        # Per axis of ``a`` (aligned right): the element's index there, or 0 where
+        # ``a`` is broadcast along it.
+        where = self._unravelled[len(self.shape) - a.ndim :]
+        return a[tuple(i if n > 1 else 0 for i, n in zip(where, a.shape, strict=True))]
 
 
 def _t_error(x, y, z, e, inv_det) -> NDArray:
@@ -352,10 +411,6 @@ def _t_error(x, y, z, e, inv_det) -> NDArray:
     delta_z = g3 * max_z
     delta_e = 2 * (g2 * max_x * max_y + delta_y * max_x + delta_x * max_y)
     return 3 * (g3 * max_e * max_z + delta_e * max_z + delta_z * max_e) * np.abs(inv_det)
-
-
-def _shape(*arrays, t_min, t_max) -> tuple[int, ...]:
-    return np.broadcast_shapes(*(a.shape[1:] for a in arrays), np.shape(t_min), np.shape(t_max))
 
 
 def intersect(
@@ -402,16 +457,12 @@ def intersect(
     >>> intersect(v0, v1, v2, o, d, 0.0, np.inf).tolist()
     [[5.0, inf]]
     """
-    shape = _shape(v0, v1, v2, origins, directions, t_min=t_min, t_max=t_max)
     frame = _frame((v0, v1, v2), origins, directions)
 
-    def is_degenerate(idx):
-        corners = [
-            np.stack([np.broadcast_to(v[i], shape)[idx] for i in range(3)]) for v in (v0, v1, v2)
-        ]
-        return degenerate(*corners)
+    def is_degenerate(at):
+        return degenerate(*(np.stack([at(c[i]) for i in range(3)]) for c in (v0, v1, v2)))
 
-    return _solve(frame, shape, t_min, t_max, is_degenerate)
+    return _solve(frame, t_min, t_max, is_degenerate)
 
 
 def barycentrics(
@@ -438,16 +489,13 @@ def barycentrics(
         Where the ray passes through the triangle (its edge functions share a
         sign and their sum is not 0).
     """
-    shape = _shape(v0, v1, v2, origins, directions, t_min=0.0, t_max=0.0)
     f = _frame((v0, v1, v2), origins, directions)
     _shear(f)
-    e = [np.broadcast_to(a, shape).copy() for a in _edge_functions(f.x, f.y)]
-    _exact_zeros(
-        e, [np.broadcast_to(a, shape) for a in f.x], [np.broadcast_to(a, shape) for a in f.y]
-    )
+    e = list(_edge_functions(f.x, f.y))
+    _exact_zeros(e, f.x, f.y)
     det = e[0] + e[1] + e[2]
-    inside = _inside(*e) & (det != 0) & ~degenerate(v0, v1, v2)
-    b = np.full((3, *shape), 1 / 3, dtype=det.dtype)
+    inside = _inside(*e) & (np.abs(det) >= np.finfo(det.dtype).tiny) & ~degenerate(v0, v1, v2)
+    b = np.full((3, *det.shape), 1 / 3, dtype=det.dtype)
     for i in range(3):
         np.divide(e[i], det, out=b[i], where=inside)
     return b, inside
@@ -512,6 +560,8 @@ def surface(
     abs_sum = np.abs(b[0] * v0) + np.abs(b[1] * v1) + np.abs(b[2] * v2)
 
     geometric, _ = vecmath.safe_normalize(_cross(v1 - v0, v2 - v0))
+    # A degenerate triangle's cross product is rounding noise: no normal at all.
+    geometric = np.where(degenerate(v0, v1, v2), 0, geometric)
     abs_n = np.abs(geometric)
     point_error = gamma(7, dtype) * vecmath.dot(abs_n, abs_sum)
     reach = np.max([np.abs(vi - point).sum(axis=0) for vi in v], axis=0)
@@ -567,7 +617,7 @@ class TriangleShapes:
     normals: NDArray | None = None
 
     @classmethod
-    def from_world(cls, triangles, first_id: int) -> TriangleShapes:
+    def from_world(cls, triangles: TriangleSet, first_id: int) -> TriangleShapes:
         """The kind of a world's :class:`~raytracer.world.TriangleSet`.
 
         Parameters
@@ -617,10 +667,9 @@ class TriangleShapes:
     def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(T, N)`` of N rays on every triangle."""
         v = self.vertices[:, :, :, None]
-        shape = _shape(v[0], origins, directions, t_min=t_min, t_max=t_max)
         frame = _frame((v[0], v[1], v[2]), origins, directions)
         flags = self.degenerate[:, None]
-        return _solve(frame, shape, t_min, t_max, lambda idx: np.broadcast_to(flags, shape)[idx])
+        return _solve(frame, t_min, t_max, lambda at: at(flags))
 
     def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(M,)`` of M (triangle, ray) pairs.
@@ -630,18 +679,26 @@ class TriangleShapes:
         ``(3 T,)`` array, so the permutation costs no more than the gather.
         """
         count = len(self.ids)
+        dtype = np.result_type(self.vertices, origins, directions)
+        origins, directions = (
+            origins.astype(dtype, copy=False),
+            directions.astype(dtype, copy=False),
+        )
+        vertices = self.vertices.astype(dtype, copy=False)
         k = axes(directions)
-        d = [_pick(directions, kj) for kj in k]
-        o = [_pick(origins, kj) for kj in k]
+        pick = _Picker(k)
+        d = [pick(directions, j) for j in range(3)]
+        o = [pick(origins, j) for j in range(3)]
         where = [kj * count + prims for kj in k]
-        coords: list[list[NDArray]] = [[], [], []]
-        for corner in self.vertices:
+        # One block for the nine coordinates: fewer, larger allocations.
+        block = np.empty((3, 3, len(prims)), dtype=dtype)
+        for c, corner in enumerate(vertices):
             flat = corner.reshape(-1)
             for j in range(3):
-                coords[j].append(np.subtract(flat.take(where[j]), o[j]))
-        frame = _Frame(coords[0], coords[1], coords[2], *shear_factors(*d))
-        shape = (len(prims),)
-        return _solve(frame, shape, t_min, t_max, lambda idx: self.degenerate[prims[idx]])
+                flat.take(where[j], out=block[j, c])
+                block[j, c] -= o[j]
+        frame = _Frame(list(block[0]), list(block[1]), list(block[2]), *shear_factors(*d))
+        return _solve(frame, t_min, t_max, lambda at: self.degenerate[at(prims)])
 
     def select(self, which: NDArray) -> TriangleShapes:
         """The triangles at local indices ``which`` as a kind of their own."""
