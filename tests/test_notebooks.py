@@ -1,0 +1,81 @@
+"""The teaching notebooks run from top to bottom, and are committed small and clean.
+
+Each ``notebooks/*.ipynb`` is executed in a fresh ``python3`` kernel with the
+notebooks folder as its working directory (so ``Path("..") / "scenes"`` works),
+as a student would run it, and any cell error fails the test. Skipped when the
+``notebooks`` extra (nbclient, nbformat, ipykernel, matplotlib) is not installed.
+
+The committed files hold no outputs: the notebooks are the source, their pictures
+are made when they run. That keeps every file well under 1 MiB and the diffs
+readable; ``test_committed_clean`` holds them to it.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
+IDS = [p.stem for p in PATHS]
+
+MAX_BYTES = 1 << 20  # issue 7: under 1 MiB each
+CELL_TIMEOUT = 120  # seconds per cell
+NOTEBOOK_BUDGET = 60  # seconds per notebook at its default sizes (issue 7)
+
+
+def test_notebooks_exist():
+    assert len(PATHS) >= 5, f"expected the five teaching notebooks in {NOTEBOOKS}"
+
+
+@pytest.mark.parametrize("path", PATHS, ids=IDS)
+def test_committed_clean(path):
+    # Plain JSON, so that this runs without the notebooks extra too.
+    assert path.stat().st_size < MAX_BYTES, f"{path.name} is {path.stat().st_size} bytes"
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    assert nb["nbformat"] == 4
+    assert nb["metadata"]["kernelspec"]["name"] == "python3"
+    for number, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] != "code":
+            continue
+        assert not cell["outputs"], f"{path.name}: cell {number} has stored outputs; clear them"
+        assert cell["execution_count"] is None, f"{path.name}: cell {number} has a count"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", PATHS, ids=IDS)
+def test_notebook_runs(path, monkeypatch):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    pytest.importorskip("matplotlib")
+    # The kernel inherits the environment: never let a test run rewrite the README figure,
+    # and keep matplotlib off any display.
+    monkeypatch.delenv("RAYTRACER_WRITE_FIGURES", raising=False)
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    # jupyter_core warns about its coming platformdirs switch unless told which to use.
+    monkeypatch.setenv("JUPYTER_PLATFORM_DIRS", "1")
+
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(
+        nb,
+        timeout=CELL_TIMEOUT,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(NOTEBOOKS)}},
+    )
+    started = time.perf_counter()
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as error:
+        pytest.fail(f"{path.name} failed:\n{error}", pytrace=False)
+    seconds = time.perf_counter() - started
+    assert seconds < NOTEBOOK_BUDGET, f"{path.name} took {seconds:.0f} s"
+    errors = [
+        output
+        for cell in nb.cells
+        if cell.cell_type == "code"
+        for output in cell.outputs
+        if output.output_type == "error"
+    ]
+    assert not errors, f"{path.name}: {errors[0].ename}: {errors[0].evalue}"
