@@ -96,6 +96,9 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     (the course's radius-1e5 walls) so ends in a leaf of its own, and does not
     drag small ones into every ray's tests.
 
+    The tree is built a level at a time, every node of a level in the same array
+    operations, so Python loops over levels, not nodes (6320 triangles: 14 ms).
+
     Examples
     --------
     >>> lo = np.arange(20.0)[:, None] * [1, 0, 0]
@@ -103,47 +106,65 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     >>> int(tree.count[tree.leaves].sum()), bool(np.all(tree.count[tree.leaves] <= 4))
     (20, True)
     """
+    n = len(lo)
     centroid = 0.5 * (lo + hi)
-    order = np.arange(len(lo))
-    # Nodes as growing lists; each entry of the work stack is (node, begin, end).
-    n_lo, n_hi, child, start, count = [], [], [], [], []
+    # Per node, filled in as levels are processed (node 0 is the root).
+    n_lo, n_hi, n_child, n_start, n_count = [], [], [], [], []
+    order_parts = []  # the leaves' primitives, leaf by leaf
+    placed = 0
+    # The current level: its node ids and, concatenated, their primitives.
+    level_ids = np.array([0])
+    prims = np.arange(n)
+    counts = np.array([n])
+    next_id = 1
+    while level_ids.size:
+        k = len(level_ids)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        node_lo = np.minimum.reduceat(lo[prims], starts)
+        node_hi = np.maximum.reduceat(hi[prims], starts)
+        side, splittable = _sah_sides(
+            lo[prims], hi[prims], centroid[prims], starts, counts, node_lo, node_hi, leaf_size
+        )
+        # Record this level's nodes.
+        first_child = np.full(k, -1, dtype=np.intp)
+        first_child[splittable] = next_id + 2 * np.arange(int(splittable.sum()))
+        next_id += 2 * int(splittable.sum())
+        leaf_start = np.full(k, -1, dtype=np.intp)
+        is_leaf = ~splittable
+        if is_leaf.any():
+            leaf_start[is_leaf] = placed + np.concatenate([[0], np.cumsum(counts[is_leaf])[:-1]])
+            placed += int(counts[is_leaf].sum())
+            # The leaves' primitives, ids ascending within each leaf: ties between
+            # equal hit distances then go to the lowest id, as in brute force.
+            in_leaf = is_leaf[np.repeat(np.arange(k), counts)]
+            key = np.repeat(np.arange(k), counts)[in_leaf] * (n + 1) + prims[in_leaf]
+            order_parts.append(np.sort(key) % (n + 1))
+        n_lo.append(node_lo)
+        n_hi.append(node_hi)
+        n_child.append(first_child)
+        n_start.append(leaf_start)
+        n_count.append(counts)
+        # The next level: children of the split nodes, left ones first.
+        node_of = np.repeat(np.arange(k), counts)
+        child_of = first_child[node_of] + (~side)
+        keep = splittable[node_of]
+        order = np.argsort(child_of[keep], kind="stable")
+        prims = prims[keep][order]
+        children, counts = np.unique(child_of[keep], return_counts=True)
+        level_ids = children
 
-    def new_node(begin: int, end: int) -> int:
-        ids = order[begin:end]
-        n_lo.append(lo[ids].min(axis=0))
-        n_hi.append(hi[ids].max(axis=0))
-        child.append(-1)
-        start.append(begin)
-        count.append(end - begin)
-        return len(child) - 1
-
-    stack = [(new_node(0, len(order)), 0, len(order))]
-    while stack:
-        node, begin, end = stack.pop()
-        ids = order[begin:end]
-        split = _sah_split(lo[ids], hi[ids], centroid[ids], leaf_size)
-        if split is None:
-            # Ids ascending within a leaf: ties between equal hit distances then go
-            # to the lowest id, as they do in brute force.
-            order[begin:end] = np.sort(ids)
-            continue
-        left_side = split
-        # A stable partition keeps the build deterministic.
-        order[begin:end] = np.concatenate([ids[left_side], ids[~left_side]])
-        mid = begin + int(left_side.sum())
-        left = new_node(begin, mid)
-        new_node(mid, end)
-        child[node] = left
-        stack.append((left + 1, mid, end))
-        stack.append((left, begin, mid))
-
-    tree_lo, tree_hi = _grow(np.array(n_lo), np.array(n_hi))
-    child = np.array(child, dtype=np.intp)
-    start = np.array(start, dtype=np.intp)
-    count = np.array(count, dtype=np.intp)
+    # Levels were appended in id order (children get ids in level order).
+    tree_lo, tree_hi = _grow(np.concatenate(n_lo), np.concatenate(n_hi))
+    child = np.concatenate(n_child)
+    start = np.concatenate(n_start)
+    count = np.concatenate(n_count)
+    order = np.concatenate(order_parts) if order_parts else np.zeros(0, dtype=np.intp)
     leaf_prims = np.full((len(child), leaf_size), -1, dtype=np.intp)
-    for node in np.flatnonzero(child < 0):
-        leaf_prims[node, : count[node]] = order[start[node] : start[node] + count[node]]
+    leaves = np.flatnonzero(child < 0)
+    slot = _ranges(np.zeros(len(leaves), dtype=np.intp), count[leaves])
+    leaf_prims[np.repeat(leaves, count[leaves]), slot] = order[
+        _ranges(start[leaves], count[leaves])
+    ]
     return BVH(
         lo=tree_lo,
         hi=tree_hi,
@@ -158,55 +179,89 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
 
 
 SAH_BINS = 16
-# What visiting a node costs, in units of one primitive test: a node visit is two
-# box tests of about twice the cost of a sphere test each (measured, float64).
+# What visiting a node costs, in units of one primitive test: measured, a node
+# visit (two box tests of a pair) costs about one sphere or triangle pair test.
 SAH_TRAVERSAL_COST = 1.0
 
 
-def _sah_split(lo: NDArray, hi: NDArray, centroid: NDArray, leaf_size: int) -> NDArray | None:
-    """The left side of the best SAH split of a node's primitives, or None for a leaf."""
-    n = len(lo)
-    if n <= 1:
-        return None
-    c_lo, c_hi = centroid.min(axis=0), centroid.max(axis=0)
+def _sah_sides(lo, hi, centroid, starts, counts, node_lo, node_hi, leaf_size):
+    """The best SAH split of every node of a level at once.
+
+    Parameters
+    ----------
+    lo, hi, centroid : (M, 3) float
+        The level's primitives, node after node.
+    starts, counts : (K,) intp
+        Where each node's primitives begin in those arrays, and how many.
+    node_lo, node_hi : (K, 3) float
+        The nodes' boxes.
+    leaf_size : int
+
+    Returns
+    -------
+    left : (M,) bool
+        For each primitive, whether it goes to its node's left child.
+    split : (K,) bool
+        Which nodes are split (the others become leaves).
+    """
+    k, m = len(counts), len(lo)
+    node_of = np.repeat(np.arange(k), counts)
+    c_lo = np.minimum.reduceat(centroid, starts)
+    c_hi = np.maximum.reduceat(centroid, starts)
     extent = c_hi - c_lo
-    best_cost, best = np.inf, None
-    for axis in np.flatnonzero(extent > 0):
-        bins = np.minimum(
-            ((centroid[:, axis] - c_lo[axis]) / extent[axis] * SAH_BINS).astype(np.intp),
-            SAH_BINS - 1,
+    best_cost = np.full(k, np.inf)
+    best_axis = np.zeros(k, dtype=np.intp)
+    best_plane = np.zeros(k, dtype=np.intp)
+    bins_of = np.zeros((3, m), dtype=np.intp)
+    for axis in range(3):
+        width = extent[:, axis]
+        scale = np.divide(SAH_BINS, width, out=np.zeros(k), where=width > 0)
+        bins = ((centroid[:, axis] - c_lo[node_of, axis]) * scale[node_of]).astype(np.intp)
+        bins = np.minimum(bins, SAH_BINS - 1)
+        bins_of[axis] = bins
+        key = node_of * SAH_BINS + bins
+        b_count = np.bincount(key, minlength=k * SAH_BINS).reshape(k, SAH_BINS)
+        b_lo = np.full((k * SAH_BINS, 3), np.inf)
+        b_hi = np.full((k * SAH_BINS, 3), -np.inf)
+        np.minimum.at(b_lo, key, lo)
+        np.maximum.at(b_hi, key, hi)
+        b_lo, b_hi = b_lo.reshape(k, SAH_BINS, 3), b_hi.reshape(k, SAH_BINS, 3)
+        # Counts and boxes left of each of the SAH_BINS - 1 planes, and right of them.
+        left_n = np.cumsum(b_count, axis=1)[:, :-1]
+        right_n = counts[:, None] - left_n
+        left_area = box_area(
+            np.minimum.accumulate(b_lo, axis=1)[:, :-1], np.maximum.accumulate(b_hi, axis=1)[:, :-1]
         )
-        b_count = np.bincount(bins, minlength=SAH_BINS)
-        b_lo = np.full((SAH_BINS, 3), np.inf)
-        b_hi = np.full((SAH_BINS, 3), -np.inf)
-        np.minimum.at(b_lo, bins, lo)
-        np.maximum.at(b_hi, bins, hi)
-        # Boxes and counts left of each of the SAH_BINS - 1 candidate planes...
-        left_n = np.cumsum(b_count)[:-1]
-        left_area = box_area(np.minimum.accumulate(b_lo)[:-1], np.maximum.accumulate(b_hi)[:-1])
-        # ...and right of them.
-        right_n = n - left_n
         right_area = box_area(
-            np.minimum.accumulate(b_lo[::-1])[::-1][1:], np.maximum.accumulate(b_hi[::-1])[::-1][1:]
+            np.minimum.accumulate(b_lo[:, ::-1], axis=1)[:, ::-1][:, 1:],
+            np.maximum.accumulate(b_hi[:, ::-1], axis=1)[:, ::-1][:, 1:],
         )
-        with np.errstate(invalid="ignore"):  # empty sides: inf area x 0 count
-            cost = np.where(left_n > 0, left_area * left_n, 0) + np.where(
-                right_n > 0, right_area * right_n, 0
-            )
-        cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
-        k = int(np.argmin(cost))
-        if cost[k] < best_cost:
-            best_cost, best = cost[k], bins <= k
+        both = (left_n > 0) & (right_n > 0)  # an empty side has an infinite "area"
+        cost = np.full(left_n.shape, np.inf)
+        cost[both] = left_area[both] * left_n[both] + right_area[both] * right_n[both]
+        plane = np.argmin(cost, axis=1)
+        cost = cost[np.arange(k), plane]
+        better = (cost < best_cost) & (width > 0)
+        best_cost[better], best_axis[better], best_plane[better] = (
+            cost[better],
+            axis,
+            plane[better],
+        )
     # Split while the two children cost less than testing everything here, and
     # always when a leaf could not hold everything.
-    area = box_area(lo.min(axis=0), hi.max(axis=0))
-    split_cost = SAH_TRAVERSAL_COST + best_cost / area if area > 0 else np.inf
-    if n <= leaf_size and not split_cost < n:
-        return None
-    if best is None:
-        # Every centroid in one place: no plane separates them; halve the list.
-        best = np.arange(n) < n // 2
-    return best
+    area = box_area(node_lo, node_hi)
+    split_cost = np.full(k, np.inf)
+    positive = area > 0
+    split_cost[positive] = SAH_TRAVERSAL_COST + best_cost[positive] / area[positive]
+    split = ((counts > leaf_size) | (split_cost < counts)) & (counts > 1)
+    left = bins_of[best_axis[node_of], np.arange(m)] <= best_plane[node_of]
+    # Every centroid in one place (no plane separates them): halve the list.
+    stuck = split & ~np.isfinite(best_cost)
+    if stuck.any():
+        rank = np.arange(m) - starts[node_of]
+        halve = stuck[node_of]
+        left[halve] = rank[halve] < (counts[node_of[halve]] // 2)
+    return left, split
 
 
 def box_area(lo: NDArray, hi: NDArray) -> NDArray:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import os
 import sys
 import time
 import warnings
@@ -171,7 +170,10 @@ def render_full(
     image = np.zeros((settings.height, settings.width, 3))
     term_images = {name: np.zeros_like(image) for name in TERMS} if terms else None
     stats = Stats()
-    job = _Job(world, plan, settings, terms, accelerate)
+    with stats.timer("build"):
+        # Built once here: forked workers inherit it instead of each building a BVH.
+        geometry = Geometry(world, accelerate=accelerate)
+    job = _Job(world, geometry, plan, settings, terms)
     for tile, images, tile_stats in _run(job, tiles, workers, progress):
         rows = slice(tile.y0, tile.y0 + tile.height)
         cols = slice(tile.x0, tile.x0 + tile.width)
@@ -277,31 +279,27 @@ def tile_grid(settings: Settings, *, memory: int | None = None, workers: int = 1
 
 @dataclass
 class _Job:
-    """Everything a worker needs; built into a Geometry once per process."""
+    """Everything a worker needs to render tiles."""
 
     world: World
+    geometry: Geometry
     plan: Plan
     settings: Settings
     terms: bool
-    accelerate: bool | None
 
 
 _worker_state: dict = {}
 
 
 def _init_worker(job: _Job) -> None:
-    # A worker renders nothing but its tiles: one BLAS thread is enough, and two
-    # workers on two cores must not each start a pool of their own.
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _worker_state["job"] = job
-    _worker_state["geometry"] = Geometry(job.world, accelerate=job.accelerate)
 
 
 def _render_one(tile: Tile):
-    job, geometry = _worker_state["job"], _worker_state["geometry"]
+    job = _worker_state["job"]
     stats = Stats()
     images = render_tile(
-        job.world, geometry, job.plan, job.settings, tile, terms=job.terms, stats=stats
+        job.world, job.geometry, job.plan, job.settings, tile, terms=job.terms, stats=stats
     )
     return tile, images, stats
 
