@@ -65,7 +65,12 @@ def write_image(path: str | Path, image: NDArray) -> None:
             else:
                 import imageio.v3 as iio  # only when writing 8-bit files
 
-                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+                options = {}
+                if fmt == "PNG":
+                    # zlib level 1: renders compress about as well as at the default
+                    # 6 (0.1% larger here) in half the time.
+                    options["compress_level"] = 1
+                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower(), **options)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -329,14 +329,25 @@ def _progress_bar(total: int, progress: bool | None):
     """A tqdm bar over tiles on stderr, shown only after a second of rendering."""
     if progress is None:
         progress = sys.stderr.isatty()
-    from tqdm.auto import tqdm
+    if not progress:
+        return _NoBar()
+    from tqdm.auto import tqdm  # imported only when shown: it costs 35 ms
 
     return tqdm(
         total=total,
         unit="tile",
         desc="rendering",
-        disable=not progress,
         delay=1.0,
         file=sys.stderr,
         leave=False,
     )
+
+
+class _NoBar:
+    """What :func:`_progress_bar` returns when there is no bar to show."""
+
+    def update(self, n: int = 1) -> None:
+        """Do nothing."""
+
+    def close(self) -> None:
+        """Do nothing."""
