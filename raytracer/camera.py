@@ -112,17 +112,20 @@ def camera_rays(
     sub_rows, sub_cols = tile.height * k, tile.width * k
     sample = block_order(sub_rows, sub_cols)
     row, col = np.divmod(sample, sub_cols)
-    y, j = np.divmod(row, k)
-    x, i = np.divmod(col, k)
     if jitter_seed is None:
-        du = dv = 0.5
+        # u depends on the sub-pixel column only and v on the row: compute them
+        # once per column and row, then look them up per sample.
+        x, i = np.divmod(np.arange(sub_cols), k)
+        y, j = np.divmod(np.arange(sub_rows), k)
+        u = ((tile.x0 + x + (i + 0.5) / k) / width).take(col)
+        v = (1.0 - (tile.y0 + y + (j + 0.5) / k) / height).take(row)
     else:
+        y, j = np.divmod(row, k)
+        x, i = np.divmod(col, k)
         # The sample's flat index among all W k x H k sub-pixels of the image.
         index = ((tile.y0 + y) * k + j) * (width * k) + (tile.x0 + x) * k + i
-        du = sampling.uniform(jitter_seed, 0, index)
-        dv = sampling.uniform(jitter_seed, 1, index)
-    u = (tile.x0 + x + (i + du) / k) / width
-    v = 1.0 - (tile.y0 + y + (j + dv) / k) / height
+        u = (tile.x0 + x + (i + sampling.uniform(jitter_seed, 0, index)) / k) / width
+        v = 1.0 - (tile.y0 + y + (j + sampling.uniform(jitter_seed, 1, index)) / k) / height
 
     # P(u, v) - e, with the bilinear form of SPEC.md rewritten around the lower left
     # corner: LL + u (LR - LL) + v (UL - LL) + u v (LL - LR - UL + UR), whose last
@@ -134,13 +137,13 @@ def camera_rays(
     )
     along_u, along_v, twist = lr - ll, ul - ll, ll - lr - ul + ur
     offset = np.empty((3, len(sample)))
-    for k in range(3):
-        row = offset[k]
-        np.multiply(u, along_u[k], out=row)
-        row += v * along_v[k]
-        row += ll[k] - eye[k]
-        if twist[k] != 0:
-            row += u * v * twist[k]
+    for axis in range(3):
+        component = offset[axis]
+        np.multiply(u, along_u[axis], out=component)
+        component += v * along_v[axis]
+        component += ll[axis] - eye[axis]
+        if twist[axis] != 0:
+            component += u * v * twist[axis]
     direction, _ = vecmath.safe_normalize(offset)
     eye = eye[:, None]
     return eye.astype(dtype), direction.astype(dtype), sample
