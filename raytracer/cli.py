@@ -13,6 +13,7 @@ import json
 import os
 import re
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -185,15 +186,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from raytracer.image_io import check_output_path, write_image
+    from raytracer.image_io import check_output_path, prepare_writer, write_image
     from raytracer.render import render_full
     from raytracer.scene import load_scene
     from raytracer.world import flatten
 
-    check_output_path(args.output)  # fail before the work, not after it
+    fmt = check_output_path(args.output)  # fail before the work, not after it
     started = time.perf_counter()
     scene = load_scene(args.scene, time=args.time)
     world = flatten(scene, smooth=args.smooth)
+    if fmt != "NPY" and args.workers > 1:
+        # Worker processes render; meanwhile this one loads the image writer
+        # (imageio and its Pillow plugin: 60 ms that would otherwise come after).
+        threading.Thread(target=prepare_writer, args=(args.output,), daemon=True).start()
     result = render_full(
         world,
         size=args.size,

@@ -40,6 +40,19 @@ def check_output_path(path: str | Path) -> str:
     return FORMATS[suffix]
 
 
+def prepare_writer(path: str | Path) -> None:
+    """Import what writing ``path`` will need, so that the write itself is quick.
+
+    Writes a 1x1 image of the same format to memory: the first write through
+    imageio imports Pillow and picks a plugin, which costs about 30 ms once.
+    """
+    import io
+
+    import imageio.v3 as iio
+
+    iio.imwrite(io.BytesIO(), np.zeros((1, 1, 3), np.uint8), extension=Path(path).suffix.lower())
+
+
 def write_image(path: str | Path, image: NDArray) -> None:
     """Write an ``(H, W, 3)`` linear-colour image, atomically.
 
