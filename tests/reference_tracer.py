@@ -1,10 +1,11 @@
-"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3 and 5.
+"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3, 5 and 6.
 
 This module is a test oracle: an independent second reading of the rendering contract,
 to be compared with the vectorised renderer. It uses the project's scene *parser* and
-*model* (:mod:`raytracer.scene`) but nothing else of the package: placement, camera,
-intersection and shading are re-derived here from SPEC.md alone, one ray at a time, in
-plain float64 Python, so that a disagreement points at a bug in one of the two.
+*model* (:mod:`raytracer.scene`), and its OBJ reader (:func:`raytracer.scene.obj.read_obj`,
+tested on its own), but nothing else of the package: placement, camera, intersection and
+shading are re-derived here from SPEC.md alone, one ray at a time, in plain float64 Python,
+so that a disagreement points at a bug in one of the two.
 
 Simplifications, on purpose:
 
@@ -15,9 +16,19 @@ Simplifications, on purpose:
   a point-light shadow ray only counts hits with ``t < (1 - 1e-9) * distance``. Sphere hits
   use the textbook quadratic formula. This is right for well-conditioned scenes only (no
   grazing rays, no seams of huge wall spheres, no tiny spheres far away). Where two
-  spheres give the very same t (a ray exactly on a seam) the one placed first wins.
-* Only spheres. A mesh (``Include``) in the rendered group raises NotImplementedError;
-  spot lights (the course's unimplemented type) contribute nothing.
+  surfaces give the very same t (a ray exactly on a seam or a mesh edge) the one placed
+  first wins, and within a mesh the first triangle of the file.
+* Triangles (SPEC.md section 6) use the textbook Moller-Trumbore test in float64, with
+  inclusive edges (``u, v >= 0``, ``u + v <= 1``), so a ray exactly through an edge hits
+  both triangles there up to rounding; it is not watertight (rounding may, rarely, let a
+  ray slip between two triangles), unlike the renderer's test. A ray within 1e-12 rad of a
+  triangle's plane (``|cos|`` to its normal below 1e-12) does not hit it, and slivers whose
+  corner angle has a sine below 1e-12 are dropped: their normal would be rounding noise.
+  The spawn offset and ``t`` bounds above apply unchanged; the offset, along the face
+  normal, lifts a spawned ray off the triangle's plane, so it cannot hit its own triangle
+  (it could meet a neighbour across a concave edge within ~1e-7: edge pixels only).
+  Normals are the flat face normals; the renderer's optional smooth shading is not covered.
+* Spot lights (the course's unimplemented type) contribute nothing.
 * No jitter: samples sit on the regular k x k grid of SPEC.md section 2.
 """
 
@@ -28,12 +39,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from raytracer.scene.model import Camera, Group, Light, LightKind, Mesh, Scene, Sphere, Transform
+from raytracer.scene.model import (
+    Camera,
+    Group,
+    Light,
+    LightKind,
+    Material,
+    Mesh,
+    Scene,
+    Sphere,
+    Transform,
+)
+from raytracer.scene.obj import read_obj
 
 __all__ = ["instance_matrix", "render_reference", "trace_reference", "transform_matrix"]
 
 _OFFSET = 1e-7  # spawn offset along the normal, relative to max(1, |p|)
 _TMIN = 1e-9  # smallest accepted hit distance, relative to max(1, |origin|)
+_FLAT = 1e-12  # a sine or cosine below this is a degenerate triangle or a grazing ray
 
 
 def transform_matrix(transform: Transform) -> np.ndarray:
@@ -79,18 +102,83 @@ class _Ball:
 
     inverse: np.ndarray  # inverse of the 3x3 linear part
     offset: np.ndarray
-    color: np.ndarray
-    ma: float
-    ml: float
-    ms: float
-    msp: float
-    msm: float
-    mr: float
+    material: Material
+
+    def nearest(self, origin, u, tmin, tmax) -> tuple[float, int] | None:
+        """The first hit ``(t, 0)`` of a unit-direction ray with ``tmin < t < tmax``."""
+        # Into the unit sphere's frame; the local direction is not unit, so t stays world t.
+        o = self.inverse @ (origin - self.offset)
+        d = self.inverse @ u
+        a, b, c = d @ d, 2.0 * (o @ d), o @ o - 1.0
+        disc = b * b - 4.0 * a * c
+        if disc < 0.0:
+            return None
+        root = math.sqrt(disc)
+        for t in ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a)):
+            if tmin < t < tmax:
+                return t, 0  # the smaller root is the first one on the ray
+        return None
+
+    def normal(self, p: np.ndarray, index: int) -> np.ndarray:
+        """The outward unit normal at ``p``."""
+        # Normal of the unit sphere at the local point, carried by the inverse transpose.
+        n = self.inverse.T @ (self.inverse @ (p - self.offset))
+        return n / np.linalg.norm(n)
+
+
+@dataclass
+class _Mesh:
+    """The placed triangles of one mesh instance: corner ``v0`` and edges ``e1, e2``, (F, 3)."""
+
+    v0: np.ndarray
+    e1: np.ndarray  # v1 - v0
+    e2: np.ndarray  # v2 - v0
+    normals: np.ndarray  # unit (e1 x e2), the geometric face normals
+    twice_area: np.ndarray  # |e1 x e2|, (F,)
+    material: Material
+
+    def nearest(self, origin, u, tmin, tmax) -> tuple[float, int] | None:
+        """The first hit ``(t, triangle)`` of a unit-direction ray with ``tmin < t < tmax``."""
+        # Moller-Trumbore, every triangle at once: t, b1, b2 solve o + t u = v0 + b1 e1 + b2 e2
+        # by Cramer's rule, with det = e1 . (u x e2) = -u . (e1 x e2).
+        pvec = np.cross(u, self.e2)
+        det = np.einsum("ij,ij->i", self.e1, pvec)
+        # |det| = |cos(u, n)| |e1 x e2|: skip rays (nearly) in a triangle's plane.
+        facing = np.abs(det) > _FLAT * self.twice_area
+        inv = np.divide(1.0, det, out=np.zeros_like(det), where=facing)
+        tvec = origin - self.v0
+        b1 = np.einsum("ij,ij->i", tvec, pvec) * inv
+        qvec = np.cross(tvec, self.e1)
+        b2 = (qvec @ u) * inv
+        t = np.einsum("ij,ij->i", self.e2, qvec) * inv
+        hit = facing & (b1 >= 0.0) & (b2 >= 0.0) & (b1 + b2 <= 1.0) & (t > tmin) & (t < tmax)
+        if not hit.any():
+            return None
+        k = int(np.argmin(np.where(hit, t, math.inf)))  # of equal t, the first in the file
+        return float(t[k]), k
+
+    def normal(self, p: np.ndarray, index: int) -> np.ndarray:
+        """The unit face normal of triangle ``index`` (flat: the same all over it)."""
+        return self.normals[index]
+
+
+def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material) -> _Mesh:
+    """Map a mesh's vertices by the affine part of ``m`` and keep its proper triangles."""
+    obj = read_obj(mesh.path)
+    corners = obj.vertices[obj.faces] @ m[:3, :3].T + m[:3, 3]  # (F, 3 corners, 3)
+    v0 = corners[:, 0]
+    e1, e2 = corners[:, 1] - v0, corners[:, 2] - v0
+    cross = np.cross(e1, e2)
+    twice_area = np.linalg.norm(cross, axis=1)
+    # |e1 x e2| = |e1| |e2| sin(angle at v0): drop zero-area triangles and slivers.
+    keep = twice_area > _FLAT * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    normals = cross[keep] / twice_area[keep, None]
+    return _Mesh(v0[keep], e1[keep], e2[keep], normals, twice_area[keep], material)
 
 
 @dataclass
 class _World:
-    balls: list[_Ball]
+    surfaces: list[_Ball | _Mesh]  # in placement order (it breaks ties)
     points: list[tuple[np.ndarray, np.ndarray, float, float]]  # position, colour, falloff, dead
     directionals: list[tuple[np.ndarray, np.ndarray]]  # travel direction (unit), colour
     ambient: np.ndarray
@@ -109,24 +197,12 @@ def _build_world(scene: Scene) -> _World:
             if isinstance(target, Group):
                 walk(target, m)
             elif isinstance(target, Mesh):
-                raise NotImplementedError("the reference tracer does not do meshes")
+                world.surfaces.append(_place_mesh(target, m, defs[target.material]))
             elif isinstance(target, Sphere):
                 # Fold the radius into the map, so that intersection is with the unit sphere.
                 m = m @ np.diag([target.radius, target.radius, target.radius, 1.0])
-                mat = defs[target.material]
-                world.balls.append(
-                    _Ball(
-                        np.linalg.inv(m[:3, :3]),
-                        m[:3, 3].copy(),
-                        np.array(mat.color, dtype=float),
-                        mat.ma,
-                        mat.ml,
-                        mat.ms,
-                        mat.msp,
-                        mat.msm,
-                        mat.mr,
-                    )
-                )
+                inverse = np.linalg.inv(m[:3, :3])
+                world.surfaces.append(_Ball(inverse, m[:3, 3].copy(), defs[target.material]))
             elif isinstance(target, Light):
                 place_light(target, m)
             elif isinstance(target, Camera):
@@ -155,24 +231,17 @@ def _build_world(scene: Scene) -> _World:
 
 def _nearest(
     world: _World, origin: np.ndarray, u: np.ndarray, tmax: float = math.inf
-) -> tuple[float, _Ball] | None:
-    """Return the nearest hit ``(t, ball)`` of the unit-direction ray with tmin < t < tmax."""
+) -> tuple[float, _Ball | _Mesh, int] | None:
+    """Return the nearest hit ``(t, surface, index)`` of the unit-direction ray, tmin < t < tmax.
+
+    ``index`` is the triangle of a mesh (0 for a sphere).
+    """
     tmin = _TMIN * max(1.0, float(np.linalg.norm(origin)))
-    best: tuple[float, _Ball] | None = None
-    for ball in world.balls:
-        # Into the unit sphere's frame; the local direction is not unit, so t stays world t.
-        o = ball.inverse @ (origin - ball.offset)
-        d = ball.inverse @ u
-        a, b, c = d @ d, 2.0 * (o @ d), o @ o - 1.0
-        disc = b * b - 4.0 * a * c
-        if disc < 0.0:
-            continue
-        root = math.sqrt(disc)
-        for t in ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a)):
-            if tmin < t < tmax:
-                if best is None or t < best[0]:
-                    best = (t, ball)
-                break  # the smaller root is the first one on the ray
+    best: tuple[float, _Ball | _Mesh, int] | None = None
+    for surface in world.surfaces:
+        hit = surface.nearest(origin, u, tmin, tmax)
+        if hit is not None and (best is None or hit[0] < best[0]):
+            best = (hit[0], surface, hit[1])
     return best
 
 
@@ -182,17 +251,16 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
     hit = _nearest(world, origin, u)
     if hit is None:
         return np.zeros(3)
-    t, ball = hit
+    t, surface, index = hit
     p = origin + t * u
-    # Normal of the unit sphere at the local point, carried by the inverse transpose.
-    n = ball.inverse.T @ (ball.inverse @ (p - ball.offset))
-    n = n / np.linalg.norm(n)
+    n = surface.normal(p, index)
     if n @ u > 0.0:
-        n = -n  # the ray arrived from inside: face the ray
+        n = -n  # the ray arrived from inside (a sphere) or the back (a triangle): face the ray
     spawn = p + n * _OFFSET * max(1.0, float(np.linalg.norm(p)))
-    c = ball.color
-    specular = ball.msm * c + (1.0 - ball.msm) * np.ones(3)
-    colour = ball.ma * c * world.ambient
+    mat = surface.material
+    c = np.array(mat.color, dtype=float)
+    specular = mat.msm * c + (1.0 - mat.msm) * np.ones(3)
+    colour = mat.ma * c * world.ambient
 
     # Each light as (l, I, shadow target): l towards the light, target None = at infinity.
     lights = [(-direc, col, None) for direc, col in world.directionals]
@@ -213,12 +281,12 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
                 continue
         r = -to_light + 2.0 * nl * n
         # Python's 0.0 ** 0.0 is 1.0, which is the contract's x^0 = 1.
-        highlight = max(-float(r @ u), 0.0) ** ball.msp
-        colour = colour + ball.ml * c * intensity * nl + ball.ms * specular * intensity * highlight
+        highlight = max(-float(r @ u), 0.0) ** mat.msp
+        colour = colour + mat.ml * c * intensity * nl + mat.ms * specular * intensity * highlight
 
-    if ball.mr > 0.0 and bounce < depth:
+    if mat.mr > 0.0 and bounce < depth:
         mirror = u - 2.0 * (u @ n) * n
-        colour = colour + ball.mr * _radiance(world, spawn, mirror, bounce + 1, depth)
+        colour = colour + mat.mr * _radiance(world, spawn, mirror, bounce + 1, depth)
     return colour
 
 
@@ -244,7 +312,12 @@ def trace_reference(scene: Scene, origin, direction, depth: int = 3) -> np.ndarr
 
 
 def render_reference(
-    scene: Scene, *, size: tuple[int, int] = (512, 512), spp: int = 4, depth: int = 3
+    scene: Scene,
+    *,
+    size: tuple[int, int] = (512, 512),
+    spp: int = 4,
+    depth: int = 3,
+    shift: tuple[float, float] = (0.0, 0.0),
 ) -> np.ndarray:
     """Render a scene per SPEC.md sections 2-3, one sample at a time.
 
@@ -258,6 +331,10 @@ def render_reference(
         Samples per pixel, a perfect square k*k (SPEC.md counts k per pixel edge).
     depth : int
         The mirror-bounce limit.
+    shift : tuple of float
+        ``(dx, dy)``: every sample moved right by dx and down by dy pixels (default none).
+        A tiny shift tells the pixels where the image jumps (a sample on a silhouette or a
+        mesh edge, where two tracers may rightly differ) from the ones where it is smooth.
 
     Returns
     -------
@@ -272,14 +349,15 @@ def render_reference(
     if world.camera is None:
         raise ValueError("the rendered group holds no camera")
     eye, ll, lr, ul, ur = world.camera
+    dx, dy = shift
     image = np.zeros((height, width, 3))
     for y in range(height):
         for x in range(width):
             total = np.zeros(3)
             for j in range(k):
                 for i in range(k):
-                    u = (x + (i + 0.5) / k) / width
-                    v = 1.0 - (y + (j + 0.5) / k) / height
+                    u = (x + (i + 0.5) / k + dx) / width
+                    v = 1.0 - (y + (j + 0.5) / k + dy) / height
                     target = (1 - u) * ((1 - v) * ll + v * ul) + u * ((1 - v) * lr + v * ur)
                     total += _radiance(world, eye, target - eye, 0, depth)
             image[y, x] = total / (k * k)  # box filter: the plain mean

@@ -3,7 +3,8 @@
 The camera used throughout is at the origin looking down -z with a viewport of half-width 1
 at distance 1, so that with an odd image size the centre sample of the centre pixel travels
 exactly along -z and hits a sphere at (0, 0, -5) on its pole (0, 0, -4), where the normal is
-+z. Scenes are written inline and parsed with the project's parser.
++z. Scenes are written inline and parsed with the project's parser; triangles (meshes of
+OBJ text written to ``tmp_path``) sit in the plane z = -5 around that same centre ray.
 """
 
 import math
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 from reference_tracer import instance_matrix, render_reference, trace_reference
 
-from raytracer.scene import load_scene, parse_scene
+from raytracer.scene import parse_scene
 from raytracer.scene.model import Transform
 
 CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
@@ -326,10 +327,76 @@ def test_berkeley_light_numbering():
     assert centre(s) == pytest.approx(0.5 * C * A + 0.25 * C * I_SUN, rel=1e-15)
 
 
-def test_meshes_are_out_of_scope(tmp_path: Path):
-    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    path = tmp_path / "mesh.scd"
+# --------------------------------------------------------------------------
+# Triangle meshes (SPEC.md section 6)
+
+# A triangle in the plane z = 0 around the origin; placed by (T 0 0 -5) the centre ray meets
+# it at (0, 0, -5), well inside, while the other eight sample rays of a 3x3 image pass
+# through x, y = 0 or +-10/3 there, outside it.
+TRIANGLE = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"  # counter-clockwise seen from +z
+BACKWARDS = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 3 2\n"  # the same, clockwise
+# The square [-1, 1]^2 as two triangles split along its diagonal from (-1, -1) to (1, 1),
+# which the centre ray meets exactly.
+QUAD = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n"
+
+
+def mesh_scene(tmp_path: Path, obj: str, materials, body, extra=""):
+    """A ``scene()`` whose file also includes the OBJ text as mesh ``tri`` of material ``m``."""
+    (tmp_path / "tri.obj").write_text(obj)
     include = '(Include tri "tri.obj" (material m))'
-    path.write_text(f"{mat()}{CAMERA}{include}(G g (I c cam) (I t tri))(Render g)")
-    with pytest.raises(NotImplementedError):
-        render_reference(load_scene(path), size=(1, 1), spp=1)
+    text = f"{materials}\n{include}\n{CAMERA}\n{extra}\n(G g (I c cam)\n{body})\n(Render g)\n"
+    return parse_scene(text, path=tmp_path / "scene.scd")
+
+
+def test_ambient_only_triangle_straight_ahead(tmp_path: Path):
+    s = mesh_scene(tmp_path, TRIANGLE, mat(ma=0.7), "(I t tri (T 0 0 -5)) (I a amb)", AMBIENT)
+    image = render_reference(s, size=(3, 3), spp=1)
+    assert image[1, 1] == pytest.approx(0.7 * C * A, rel=1e-15)
+    outside = np.ones((3, 3), dtype=bool)
+    outside[1, 1] = False
+    assert np.all(image[outside] == 0.0)
+
+
+def test_a_ray_through_the_shared_edge_of_two_triangles_hits(tmp_path: Path):
+    s = mesh_scene(tmp_path, QUAD, mat(ma=1), "(I t tri (T 0 0 -5)) (I a amb)", AMBIENT)
+    assert centre(s) == pytest.approx(C * A, rel=1e-15)
+
+
+def test_directional_head_on_gives_the_lambert_term_on_a_triangle(tmp_path: Path):
+    s = mesh_scene(tmp_path, TRIANGLE, mat(ml=0.6), "(I t tri (T 0 0 -5)) (I l sun)", HEAD_ON)
+    assert centre(s) == pytest.approx(0.6 * C * I_SUN, rel=1e-15)
+
+
+def test_triangle_normal_is_that_of_the_placed_corners(tmp_path: Path):
+    # The plane x + z = 0, scaled by (S 2 1 1), becomes x/2 + z = 0: normal (1, 0, 2)/sqrt(5),
+    # so n.l = 2/sqrt(5) for l = +z (M applied to the file's normal would give 1/sqrt(5)).
+    # The origin, the centroid of the corners in x, y, lands where the centre ray meets it.
+    obj = "v 1 0 -1\nv 0 1 0\nv -1 -1 1\nf 1 2 3\n"
+    s = mesh_scene(tmp_path, obj, mat(ml=1), "(I t tri (S 2 1 1) (T 0 0 -5)) (I l sun)", HEAD_ON)
+    assert centre(s) == pytest.approx(2 / math.sqrt(5) * C * I_SUN, rel=1e-14)
+
+
+@pytest.mark.parametrize("obj", [TRIANGLE, BACKWARDS], ids=["counter-clockwise", "clockwise"])
+def test_winding_does_not_matter_for_shading(tmp_path: Path, obj):
+    # Clockwise, the face normal is -z, away from the eye; turned to face the ray it is +z,
+    # so the head-on light gives the Lambert term and the full highlight (r = +z) either way.
+    s = mesh_scene(
+        tmp_path, obj, mat(ml=0.6, ms=0.4, msp=30), "(I t tri (T 0 0 -5)) (I l sun)", HEAD_ON
+    )
+    assert centre(s) == pytest.approx(0.6 * C * I_SUN + 0.4 * I_SUN, rel=1e-15)
+
+
+def test_triangle_shadows_a_sphere(tmp_path: Path):
+    # The shadow ray from the pole (0, 0, -4) to the light at (3, 0, 0) passes (1.5, 0, -2);
+    # the triangle, placed there in the plane z = -2, is clear of the camera ray along the z
+    # axis. Placed at (1.5, 3, -2) instead, it lets the light through.
+    small = "v -.3 -.3 0\nv .3 -.3 0\nv 0 .3 0\nf 1 2 3\n"
+
+    def pole(offset):
+        body = f"(I b ball (T 0 0 -5)) (I o tri (T {offset})) (I l bulb (T 3 0 0)) (I a amb)"
+        return centre(
+            mesh_scene(tmp_path, small, mat(ma=1, ml=1) + BALL, body, SIDE_BULB + AMBIENT)
+        )
+
+    assert pole("1.5 0 -2") == pytest.approx(C * A, rel=1e-15)
+    assert pole("1.5 3 -2") == pytest.approx(C * A + 0.8 * C, rel=1e-14)
