@@ -185,7 +185,7 @@ def render_tile(
         if bounce == plan.depth:
             break
         with stats.timer("bounce"):
-            rays = _spawn_mirror_rays(world, rays, at)
+            rays = _spawn_mirror_rays(world, plan, rays, at)
         stats.count("bounce", rays.sample.size)
         if not rays.sample.size:
             break
@@ -253,12 +253,17 @@ def _shade(
     for light in samples:
         with stats.timer("shade"):
             cos_nl = vecmath.dot(at.normal, light.to_light)
-            lit = np.flatnonzero((cos_nl > 0) & shadeable)
+            contributes = (cos_nl > 0) & shadeable
+            # The exhaustive plan (for measuring the plan) traces every shadow ray
+            # but adds only what the rule above would have let through.
+            lit = np.arange(len(cos_nl)) if plan.exhaustive else np.flatnonzero(contributes)
         if not lit.size:
             continue
         with stats.timer("shadow"):
             visible = lit[~_in_shadow(geometry, at, light, lit)]
         stats.count("shadow", lit.size)
+        if plan.exhaustive:
+            visible = visible[contributes[visible]]
         if not visible.size:
             continue
         with stats.timer("shade"):
@@ -309,10 +314,13 @@ def _columns(v: NDArray, idx: NDArray) -> NDArray:
     return vecmath.columns(v, idx)
 
 
-def _spawn_mirror_rays(world: World, rays: _Rays, at: _HitPoints) -> _Rays:
+def _spawn_mirror_rays(world: World, plan: Plan, rays: _Rays, at: _HitPoints) -> _Rays:
     """Reflected rays from the hits whose material has ``mr > 0``."""
     mr = world.materials.mr[at.material]
-    keep = np.flatnonzero(mr * rays.throughput != 0)
+    if plan.exhaustive:  # a weight-0 bounce adds 0, but is traced
+        keep = np.arange(len(mr))
+    else:
+        keep = np.flatnonzero(mr * rays.throughput != 0)
     direction, _ = vecmath.safe_normalize(
         vecmath.reflect(vecmath.columns(at.view, keep), vecmath.columns(at.normal, keep))
     )

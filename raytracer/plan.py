@@ -15,7 +15,8 @@ exactly zero, so skipping never changes the image:
 
 The same rule applies ray by ray inside the passes (no shadow ray where
 ``n.l <= 0`` or for a material with ``ml = ms = 0``; a bounce only from hits with
-``mr > 0``). ``force_all`` turns every pass on, for measuring what the plan saves.
+``mr > 0``). ``force_all`` turns every pass on and every ray-level rule off (an
+*exhaustive* plan), for measuring what the plan saves; the image is the same.
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ class Plan:
         The lights of each kind that get a pass (black lights are dropped).
     depth : int
         Bounce limit in effect (0 when ``bounce`` is off).
+    exhaustive : bool
+        Also skip nothing ray by ray: shadow rays from every hit to every light,
+        bounces from every hit (with weight 0 where ``mr = 0``).
     """
 
     ambient: bool
@@ -52,6 +56,7 @@ class Plan:
     reduce: bool
     depth: int
     meshes: bool = False
+    exhaustive: bool = False
 
     @property
     def effects(self) -> list[str]:
@@ -59,7 +64,7 @@ class Plan:
         names = ["camera"]
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "depth":
+            if f.name in ("depth", "exhaustive"):
                 continue
             if f.name in ("directional", "point"):
                 if value:
@@ -121,6 +126,7 @@ def make_plan(world: World, *, spp: int, depth: int, force_all: bool = False) ->
             reduce=True,
             depth=depth,
             meshes=world.triangles.count > 0,
+            exhaustive=True,
         )
     diffuse = some(m.ml) and bool(directional or point)
     specular = some(m.ms) and bool(directional or point)
