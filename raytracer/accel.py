@@ -179,8 +179,10 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
 
 
 SAH_BINS = 16
-# What visiting a node costs, in units of one primitive test: measured, a node
-# visit (two box tests of a pair) costs about one sphere or triangle pair test.
+MIN_LEAF = 4
+# What visiting a node costs, in units of one primitive test: a node visit (two
+# box tests of a pair) costs about one pair test of a sphere or triangle; 2 and 4
+# were slower on every course scene measured.
 SAH_TRAVERSAL_COST = 1.0
 
 
@@ -321,14 +323,18 @@ class Pairs:
     enter: NDArray
 
 
-# Rays travel in packets of PACKET_SIZE consecutive rays when the packet is
-# coherent: every direction component varies by at most COHERENT_SPREAD across it
-# (camera rays of a pixel block, shadow rays towards one light). Box tests are
-# then shared by the whole packet down to the leaves. Other packets (mirror
-# bounces off curved surfaces) break up into single rays at the root: a wide
-# packet would drag its rays into every box any of them might enter.
-PACKET_SIZE = 64
+# Rays travel in packets of consecutive rays (64, then 8) while the packet is
+# coherent: at the root, every direction component must vary by at most
+# COHERENT_SPREAD across it (camera rays of a pixel block, shadow rays towards
+# one light), else its rays start on their own (mirror bounces off curved
+# surfaces); further down, a packet whose beam is much wider than the node it
+# has reached is split into the next size, since its box tests would then admit
+# rays the node's children exclude.
+PACKET_SIZES = (64, 8, 1)
 COHERENT_SPREAD = 0.2
+# A packet is wide once its beam is this many times its node's size (measured: 1
+# split too eagerly for camera rays, 16 too late for shadow rays).
+SPLIT_FACTOR = 4.0
 
 
 def traverse(
@@ -338,15 +344,15 @@ def traverse(
     t_min: NDArray,
     t_max: NDArray,
     *,
-    packet_size: int = PACKET_SIZE,
+    packet_sizes: tuple[int, ...] = PACKET_SIZES,
     coherent_spread: float = COHERENT_SPREAD,
 ) -> Pairs:
     """Find every (ray, leaf) pair whose box the ray's segment meets.
 
-    Breadth first over ``(packet, node)`` and ``(ray, node)`` pairs, one level of
-    the tree per step. A packet that reaches a leaf is expanded into its rays,
-    and each is slab-tested against the leaf's box on its own, so the result is
-    exact per ray (and conservative).
+    Breadth first over ``(packet, node)`` pairs of every packet size (the last
+    size, 1, being single rays), one level of the tree per step. A packet that
+    reaches a leaf is expanded into its rays, and each is slab-tested against the
+    leaf's box on its own, so the result is exact per ray (and conservative).
 
     Parameters
     ----------
@@ -356,8 +362,8 @@ def traverse(
         :func:`safe_inverse` of the directions.
     t_min, t_max : (N,) float
         The ray segments.
-    packet_size : int
-        Rays per packet.
+    packet_sizes : tuple of int
+        Packet sizes, each a multiple of the next, ending with 1.
     coherent_spread : float
         Largest spread of a unit direction component within a coherent packet.
 
@@ -367,47 +373,73 @@ def traverse(
     """
     n = inverse.shape[1]
     rays = _RayBounds(origins, inverse, t_min, t_max)
-    packets = _PacketBounds.of(rays, packet_size)
-    coherent = packets.spread <= coherent_spread
-    loose = np.flatnonzero(~coherent)
-    # The rays of incoherent packets start on their own.
-    ray_starts = loose * packet_size
-    ray_lengths = np.minimum(packet_size, n - ray_starts)
-    single = _ranges(ray_starts, ray_lengths)
-    fronts = [
-        (packets, np.flatnonzero(coherent)),  # (packet, node) pairs
-        (rays, single),  # (ray, node) pairs
-    ]
-    fronts = [(bounds, ids, np.zeros(len(ids), dtype=np.intp)) for bounds, ids in fronts]
-    found = []  # (is packet, ids, leaf, enter)
-    while any(len(ids) for _, ids, _ in fronts):
-        step = []
-        for bounds, ids, node in fronts:
-            enter, hit = bounds.slab(bvh, ids, node)
+    bounds = [_PacketBounds.of(rays, size) for size in packet_sizes[:-1]] + [rays]
+    # Incoherent top-level packets start as single rays.
+    top = bounds[0]
+    loose = np.flatnonzero(top.spread > coherent_spread)
+    starts = loose * packet_sizes[0]
+    single = _ranges(starts, np.minimum(packet_sizes[0], n - starts))
+    fronts = [np.flatnonzero(top.spread <= coherent_spread)]
+    fronts += [np.zeros(0, dtype=np.intp)] * (len(packet_sizes) - 2) + [single]
+    nodes = [np.zeros(len(ids), dtype=np.intp) for ids in fronts]
+    node_size = (bvh.hi - bvh.lo).max(axis=1)
+    found = []  # (packet size index, ids, leaf, enter)
+    while any(len(ids) for ids in fronts):
+        next_fronts = [[] for _ in packet_sizes]
+        next_nodes = [[] for _ in packet_sizes]
+        for level, (ids, node) in enumerate(zip(fronts, nodes, strict=True)):
+            if not ids.size:
+                continue
+            enter, hit = bounds[level].slab(bvh, ids, node)
             ids, node, enter = ids[hit], node[hit], enter[hit]
             first_child = bvh.child[node]
             leaf = first_child < 0
-            found.append((bounds is packets, ids[leaf], node[leaf], enter[leaf]))
-            inner = ~leaf
-            step.append(
-                (bounds, np.repeat(ids[inner], 2), (first_child[inner][:, None] + [0, 1]).ravel())
-            )
-        fronts = step
+            found.append((level, ids[leaf], node[leaf], enter[leaf]))
+            ids, first_child, node = ids[~leaf], first_child[~leaf], node[~leaf]
+            enter = enter[~leaf]
+            keep = np.ones(len(ids), dtype=bool)
+            if level + 1 < len(packet_sizes):
+                # Packets wider than the node they are in go on as smaller ones: the
+                # beam is as wide as its origins plus its directions' spread times
+                # how far it has come.
+                b = bounds[level]
+                width = b.extent.take(ids) + b.spread.take(ids) * np.maximum(enter, 0)
+                wide = width > node_size.take(node) * SPLIT_FACTOR
+                keep = ~wide
+                ratio = packet_sizes[level] // packet_sizes[level + 1]
+                sub = (ids[wide][:, None] * ratio + np.arange(ratio)).ravel()
+                sub_child = np.repeat(first_child[wide], ratio)
+                real = sub < bounds[level + 1].count  # the last packet may be short
+                sub, sub_child = sub[real], sub_child[real]
+                next_fronts[level + 1].append(np.repeat(sub, 2))
+                next_nodes[level + 1].append((sub_child[:, None] + [0, 1]).ravel())
+            next_fronts[level].append(np.repeat(ids[keep], 2))
+            next_nodes[level].append((first_child[keep][:, None] + [0, 1]).ravel())
+        fronts = [_cat(parts) for parts in next_fronts]
+        nodes = [_cat(parts) for parts in next_nodes]
 
     out = []
-    for is_packet, ids, node, enter in found:
-        if not is_packet:
+    for level, ids, node, enter in found:
+        size = packet_sizes[level]
+        if size == 1:
             out.append((ids, node, enter))
             continue
         # Packets that reached a leaf: one pair per ray, each slab-tested on its own.
-        start = ids * packet_size
-        lengths = np.minimum(packet_size, n - start)
+        start = ids * size
+        lengths = np.minimum(size, n - start)
         ray = _ranges(start, lengths)
         node = np.repeat(node, lengths)
         enter, hit = rays.slab(bvh, ray, node)
         out.append((ray[hit], node[hit], enter[hit]))
+    if not out:
+        empty = np.zeros(0, dtype=np.intp)
+        return Pairs(empty, empty, np.zeros(0, dtype=inverse.dtype))
     ray, leaf, enter = (np.concatenate(parts) for parts in zip(*out, strict=True))
     return Pairs(ray, leaf, enter)
+
+
+def _cat(parts: list) -> NDArray:
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
 
 
 def _ranges(starts: NDArray, lengths: NDArray) -> NDArray:
@@ -431,30 +463,32 @@ class _RayBounds:
         self.t_min = np.broadcast_to(t_min, inverse.shape[1:])
         self.t_max = np.broadcast_to(t_max, inverse.shape[1:])
         self.count = inverse.shape[1]
-        # Per axis, which rays run parallel to its slabs (None: none does, the
-        # common case, which then costs nothing extra).
+        # Which rays run parallel to which slabs (None: none does, the common
+        # case, which then costs nothing extra).
         parallel = _parallel(inverse)
-        self.parallel = [p if p.any() else None for p in parallel]
+        self.parallel = parallel if parallel.any() else None
 
     def slab(self, bvh: BVH, ray: NDArray, node: NDArray) -> tuple[NDArray, NDArray]:
-        """Slab test of rays against node boxes: (entry, hit), one per pair."""
-        enter = self.t_min.take(ray)
-        leave = self.t_max.take(ray)
-        for k in range(3):
-            o = self.origins[k, 0] if self.shared else self.origins[k].take(ray)
-            inv = self.inverse[k].take(ray)
-            lo, hi = bvh.lo_t[k].take(node), bvh.hi_t[k].take(node)
-            t0 = (lo - o) * inv
-            t1 = (hi - o) * inv
-            near, far = np.minimum(t0, t1), np.maximum(t0, t1, out=t1)
-            if self.parallel[k] is not None:
-                # Parallel to the slabs: inside for every t, or never.
-                parallel = self.parallel[k].take(ray)
-                inside = (lo <= o) & (o <= hi)
-                near = np.where(parallel, np.where(inside, -np.inf, np.inf), near)
-                far = np.where(parallel, np.where(inside, np.inf, -np.inf), far)
-            np.maximum(enter, near, out=enter)
-            np.minimum(leave, far, out=leave)
+        """Slab test of rays against node boxes: (entry, hit), one per pair.
+
+        All three axes at once, as ``(3, P)`` arrays: a third of the NumPy calls
+        of an axis-by-axis loop, which is what the cost is at the tree's deep,
+        narrow levels.
+        """
+        lo, hi = bvh.lo_t.take(node, axis=1), bvh.hi_t.take(node, axis=1)
+        o = self.origins if self.shared else self.origins.take(ray, axis=1)
+        inverse = self.inverse.take(ray, axis=1)
+        t0 = (lo - o) * inverse
+        t1 = (hi - o) * inverse
+        near, far = np.minimum(t0, t1), np.maximum(t0, t1, out=t1)
+        if self.parallel is not None:
+            # Parallel to the slabs: inside for every t, or never.
+            parallel = self.parallel.take(ray, axis=1)
+            inside = (lo <= o) & (o <= hi)
+            near = np.where(parallel, np.where(inside, -np.inf, np.inf), near)
+            far = np.where(parallel, np.where(inside, np.inf, -np.inf), far)
+        enter = np.maximum(near.max(axis=0), self.t_min.take(ray))
+        leave = np.minimum(far.min(axis=0), self.t_max.take(ray))
         return enter, enter <= leave * far_growth(leave.dtype)
 
 
@@ -482,35 +516,35 @@ class _PacketBounds:
         self.positive = self.i_lo > 0
         self.free = ~self.positive & ~(self.i_hi < 0)
         # An axis some ray of the packet runs parallel to constrains nothing.
-        for k, parallel in enumerate(rays.parallel):
-            if parallel is not None:
-                self.free[k] |= np.logical_or.reduceat(parallel, starts)
+        if rays.parallel is not None:
+            self.free |= np.logical_or.reduceat(rays.parallel, starts, axis=1)
         # For d > 0 a slab is entered at (lo - o) / d, earliest for the largest o,
         # and left at (hi - o) / d, latest for the smallest o; mirrored for d < 0.
         self.near_o = np.where(self.positive, o_hi, o_lo)
         self.far_o = np.where(self.positive, o_lo, o_hi)
-        # The largest spread of a direction component (d = 1 / inverse).
+        # The largest spread of a direction component (d = 1 / inverse), and of
+        # the origins.
         d_lo, d_hi = 1.0 / self.i_hi, 1.0 / self.i_lo
         self.spread = np.where(self.free, np.inf, np.abs(d_hi - d_lo)).max(axis=0)
+        self.extent = (o_hi - o_lo).max(axis=0)
         self.count = len(starts)
         return self
 
     def slab(self, bvh: BVH, packet: NDArray, node: NDArray) -> tuple[NDArray, NDArray]:
         """Interval slab test of packets against node boxes: (entry bound, may hit)."""
-        enter = self.t_lo.take(packet)
-        leave = self.t_hi.take(packet)
-        for k in range(3):
-            lo, hi = bvh.lo_t[k].take(node), bvh.hi_t[k].take(node)
-            positive = self.positive[k].take(packet)
-            near_num = np.where(positive, lo, hi) - self.near_o[k].take(packet)
-            far_num = np.where(positive, hi, lo) - self.far_o[k].take(packet)
-            i_lo, i_hi = self.i_lo[k].take(packet), self.i_hi[k].take(packet)
-            # Over the interval of 1 / d, the extreme products are at its ends.
-            near = np.minimum(near_num * i_lo, near_num * i_hi)
-            far = np.maximum(far_num * i_lo, far_num * i_hi)
-            free = self.free[k].take(packet)
-            np.maximum(enter, near, out=enter, where=~free)
-            np.minimum(leave, far, out=leave, where=~free)
+        lo, hi = bvh.lo_t.take(node, axis=1), bvh.hi_t.take(node, axis=1)
+        positive = self.positive.take(packet, axis=1)
+        near_num = np.where(positive, lo, hi) - self.near_o.take(packet, axis=1)
+        far_num = np.where(positive, hi, lo) - self.far_o.take(packet, axis=1)
+        i_lo, i_hi = self.i_lo.take(packet, axis=1), self.i_hi.take(packet, axis=1)
+        # Over the interval of 1 / d, the extreme products are at its ends.
+        near = np.minimum(near_num * i_lo, near_num * i_hi)
+        far = np.maximum(far_num * i_lo, far_num * i_hi)
+        free = self.free.take(packet, axis=1)
+        near[free] = -np.inf
+        far[free] = np.inf
+        enter = np.maximum(near.max(axis=0), self.t_lo.take(packet))
+        leave = np.minimum(far.min(axis=0), self.t_hi.take(packet))
         return enter, enter <= leave * far_growth(leave.dtype)
 
 

@@ -106,6 +106,7 @@ class _HitPoints:
     band: NDArray  # (M,) error band of the point along `leave`
     view: NDArray  # (3, M) unit incoming direction
     material: NDArray  # (M,) material id
+    prim: NDArray  # (M,) global primitive id
 
 
 def render_tile(
@@ -214,6 +215,7 @@ def _hit_points(geometry: Geometry, rays: _Rays, hits: Hits) -> _HitPoints:
         band=surface.band,
         view=rays.direction,
         material=geometry.material[hits.prim],
+        prim=hits.prim,
     )
 
 
@@ -272,16 +274,30 @@ def _shade(
 
 
 def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, lit: NDArray):
-    """Whether the shadow ray from each hit in ``lit`` towards the light is blocked."""
-    to_light = _columns(light.to_light, lit)
-    origin = lights.offset_origin(
-        vecmath.columns(at.point, lit), vecmath.columns(at.leave, lit), at.band[lit]
+    """Whether the shadow ray between each hit in ``lit`` and the light is blocked.
+
+    Directional light: from the hit, moved off its surface by its error band,
+    towards the light, to any distance. Point light: from the light towards the
+    hit (occlusion is symmetric, and a shared origin makes the rays of a tile a
+    narrow cone, which the BVH traverses as a few packets), leaving out the
+    primitive the hit is on (convex: the segment meets it at the hit alone).
+    Either way, hits within the point's error band are the surface it sits on,
+    or another surface through the same point (the seams of the course's wall
+    spheres), not occluders (SPEC.md section 3).
+    """
+    band = at.band[lit]
+    if light.position is None:
+        origin = lights.offset_origin(
+            vecmath.columns(at.point, lit), vecmath.columns(at.leave, lit), band
+        )
+        return geometry.occluded(origin, _columns(light.to_light, lit), band, np.inf)
+    return geometry.occluded(
+        light.position,
+        -vecmath.columns(light.to_light, lit),
+        light.margin[lit],
+        light.distance[lit] - 2 * band,
+        exclude=at.prim[lit],
     )
-    reach = light.distance if np.ndim(light.distance) == 0 else light.distance[lit]
-    # Hits within the band of the point are the surface it sits on, or another
-    # surface through the same point (the seams of the course's wall spheres),
-    # not occluders (SPEC.md section 3).
-    return geometry.occluded(origin, to_light, at.band[lit], reach)
 
 
 def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular) -> None:

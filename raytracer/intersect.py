@@ -166,6 +166,8 @@ class Geometry:
         directions: NDArray,
         t_min: NDArray | float = 0.0,
         t_max: NDArray | float = np.inf,
+        *,
+        exclude: NDArray | None = None,
     ) -> NDArray:
         """Whether each ray's segment ``(t_min, t_max)`` meets any primitive.
 
@@ -175,6 +177,8 @@ class Geometry:
         directions : (3, N) float
             Unit directions.
         t_min, t_max : (N,) float or float
+        exclude : (N,) intp or None
+            A global primitive id each ray ignores (-1 for none).
 
         Returns
         -------
@@ -190,15 +194,22 @@ class Geometry:
                 break
             o, d = _take(origins, live), columns(directions, live)
             lo, hi = t_min[live], t_max[live]
+            skip = None if exclude is None else exclude[live]
             if part.bvh is None:
                 for rays in _chunks(len(live), len(part.kind.ids)):
                     t = part.kind.intersect_all(
                         _take(o, rays), columns(d, rays), lo[rays], hi[rays]
                     )
-                    blocked[live[rays][np.isfinite(t).any(axis=0)]] = True
+                    hit = np.isfinite(t)
+                    if skip is not None:
+                        hit &= part.kind.ids[:, None] != skip[rays]
+                    blocked[live[rays][hit.any(axis=0)]] = True
                 continue
             pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
             all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
+            if skip is not None:
+                wanted = part.kind.ids[all_prims] != skip[all_rays]
+                all_rays, all_prims = all_rays[wanted], all_prims[wanted]
             for tests in _chunks(len(all_rays)):
                 ray, prim = all_rays[tests], all_prims[tests]
                 t = part.kind.intersect_pairs(

@@ -27,9 +27,9 @@ from raytracer import vecmath
 # for infinity; the cap keeps every sum finite in float32 output (ROBUSTNESS.md HC14).
 MAX_ATTENUATION = 2.0**64
 
-# Shadow rays to a point light stop this many units of rounding (relative to the
-# coordinates involved) before it, so that a surface the light sits on does not
-# shadow it: pbrt stops at (1 - 1e-4); this is the same idea scaled to the
+# Shadow rays of a point light keep this many units of rounding (relative to the
+# coordinates involved) away from it, so that a surface the light sits on does
+# not shadow it: pbrt stops at (1 - 1e-4); this is the same idea scaled to the
 # arithmetic's own error.
 SHADOW_MARGIN_ULPS = 64
 
@@ -45,12 +45,18 @@ class LightSample:
     intensity : (3, N) or (3, 1) float
         The light's intensity at each point.
     distance : (N,) float or float
-        How far a shadow ray from each point must reach (``inf`` for directional).
+        Distance from each point to the light (``inf`` for a directional light).
+    position : (3, 1) float or None
+        Where a point light is (None for a directional light).
+    margin : (N,) float or float
+        How far from a point light its shadow rays start (0 for directional).
     """
 
     to_light: NDArray
     intensity: NDArray
     distance: NDArray | float
+    position: NDArray | None = None
+    margin: NDArray | float = 0.0
 
 
 def directional(direction: NDArray, color: NDArray) -> LightSample:
@@ -85,8 +91,9 @@ def point(
     -----
     A point at the light itself (``dist == 0``) has no direction to it: ``l`` is
     zero there, so ``n.l = 0`` and the light contributes nothing (the documented
-    finite rule for ``dist + deaddistance = 0``). The shadow distance stops short
-    of the light by ``SHADOW_MARGIN_ULPS`` units of rounding of the coordinates.
+    finite rule for ``dist + deaddistance = 0``). Shadow rays start
+    ``SHADOW_MARGIN_ULPS`` units of rounding of the coordinates away from the
+    light, so that a surface the light sits on does not shadow it.
 
     Examples
     --------
@@ -114,7 +121,9 @@ def point(
     u = float(np.finfo(dtype).eps) / 2
     scale = np.abs(light).max() + np.abs(points).max(axis=0) + dist
     margin = SHADOW_MARGIN_ULPS * u * scale
-    return LightSample(to_light=to_light, intensity=intensity, distance=dist - margin)
+    return LightSample(
+        to_light=to_light, intensity=intensity, distance=dist, position=light, margin=margin
+    )
 
 
 def offset_origin(point: NDArray, normal: NDArray, band: NDArray) -> NDArray:

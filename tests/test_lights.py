@@ -68,15 +68,17 @@ def test_intensity_does_not_grow_with_distance():
     assert np.all(np.diff(s.intensity[0]) <= 0)
 
 
-def test_shadow_rays_stop_just_short_of_the_light():
+def test_shadow_rays_keep_just_clear_of_the_light():
     light = np.array([1.0, 2.0, 3.0])
     p = points((4, 6, 3), (1, 2, -97), (1.5, 2, 3))
     s = lights.point(light, COLOUR, 0.0, 0.1, p)
     dist = np.array([5.0, 100.0, 0.5])
-    assert np.all(s.distance < dist)
-    # Short by a few units of rounding of the coordinates, not by a fixed epsilon.
+    np.testing.assert_allclose(s.distance, dist, rtol=1e-15)
+    assert s.position.ravel().tolist() == light.tolist()
+    # Clear by a few units of rounding of the coordinates, not by a fixed epsilon.
     scale = np.abs(light).max() + np.abs(p).max(axis=0) + dist
-    assert np.all(dist - s.distance <= 1e-12 * scale)
+    assert np.all(s.margin > 0)
+    assert np.all(s.margin <= 1e-12 * scale)
 
 
 def test_directional_light():
