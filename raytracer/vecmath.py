@@ -74,9 +74,9 @@ def safe_normalize(v: NDArray) -> tuple[NDArray, NDArray]:
     ([[0.6, 0.0], [0.8, 0.0], [0.0, 0.0]], [5.0, 0.0])
     """
     length = norm(v)
-    unit = np.zeros_like(v)
-    np.divide(v, length, out=unit, where=length > 0)
-    return unit, length
+    # A zero vector is divided by 1 instead (and stays zero): cheaper than a
+    # masked division, which NumPy runs several times slower.
+    return v / np.where(length > 0, length, 1.0), length
 
 
 def reflect(d: NDArray, n: NDArray) -> NDArray:

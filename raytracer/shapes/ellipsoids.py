@@ -72,23 +72,55 @@ def intersect(
     >>> intersect(unit, o, d, 0.0, np.inf).tolist()
     [[4.0]]
     """
-    o = vecmath.transform_points(object_from_world, origins)
-    d = vecmath.transform_vectors(object_from_world, directions)
+    m = object_from_world
+    # The ray in the ellipsoid's frame, component by component (a shared origin
+    # maps to one point per ellipsoid, and costs nothing per ray).
+    o = [_row(m, i, origins, translate=True) for i in range(3)]
+    d = [_row(m, i, directions, translate=False) for i in range(3)]
 
-    a = vecmath.dot(d, d)
-    b = vecmath.dot(o, d)
-    c = vecmath.dot(o, o) - 1.0
+    a = _dot(d, d)
+    b = _dot(o, d)
+    c = _dot(o, o)
+    c -= 1.0
     valid = a > 0  # a zero (or underflowed) direction never hits
 
     # Distance of the ray line from the centre, squared, without cancellation.
-    beta = np.divide(b, a, out=np.zeros_like(a), where=valid)
-    closest = o - beta * d
-    disc = 1.0 - vecmath.dot(closest, closest)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a = 0 lanes: masked
+        beta = b / a
+    closest = np.zeros_like(a)
+    tmp = np.empty_like(a)
+    for oi, di in zip(o, d, strict=True):
+        np.multiply(beta, di, out=tmp)
+        np.subtract(oi, tmp, out=tmp)
+        tmp *= tmp
+        closest += tmp
+    disc = np.subtract(1.0, closest, out=closest)
     valid &= disc >= 0
 
-    root = np.sqrt(np.maximum(a * disc, 0.0))
-    q = -(b + np.copysign(root, b))
+    root = np.multiply(a, disc, out=disc)
+    np.sqrt(np.maximum(root, 0.0, out=root), out=root)
+    q = np.copysign(root, b, out=root)
+    q += b
+    np.negative(q, out=q)
     return nearest_root(q, c, a, valid, t_min, t_max)
+
+
+def _row(m: NDArray, i: int, v: NDArray, *, translate: bool) -> NDArray:
+    """Component i of ``m v`` (+ the translation for points), accumulated in place."""
+    out = m[..., i, 0] * v[0]
+    out += m[..., i, 1] * v[1]
+    out += m[..., i, 2] * v[2]
+    if translate:
+        out += m[..., i, 3]
+    return out
+
+
+def _dot(u: list, v: list) -> NDArray:
+    """Dot products of component lists, accumulated in place."""
+    out = u[0] * v[0]
+    out += u[1] * v[1]
+    out += u[2] * v[2]
+    return out
 
 
 def surface(

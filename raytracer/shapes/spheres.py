@@ -125,19 +125,37 @@ def surface(
     -----
     The raw point ``o + t d`` is re-projected onto the sphere,
     ``p = c + r (p_raw - c) / |p_raw - c|``, so it lies on the surface to a few
-    ulps whatever the error of ``t``. Its error per component is at most
-    ``gamma_2 |p_i| + gamma_6 r |n_i|``; a spawned ray's test recomputes
-    ``f = o - c`` (another ``gamma_1 (|p_i| + |c_i|)``) and compares ``|f|^2``
-    with ``r^2`` (about ``gamma_2 r``). The band is twice the sum, along the normal.
+    ulps whatever the error of ``t``. The band is :func:`band` of the sphere.
     """
-    dtype = t.dtype
-    c = center
-    normal, _ = vecmath.safe_normalize(origins + t * directions - c)
-    point = c + radius * normal
-    abs_n = np.abs(normal)
-    error = (
-        gamma(3, dtype) * vecmath.dot(abs_n, np.abs(point))
-        + gamma(1, dtype) * vecmath.dot(abs_n, np.abs(c))
-        + gamma(8, dtype) * radius
+    normal, _ = vecmath.safe_normalize(origins + t * directions - center)
+    point = center + radius * normal
+    return Surface(point=point, normal=normal, band=band(center, radius))
+
+
+def band(center: NDArray, radius: NDArray) -> NDArray:
+    """How far spawned rays leave a sphere's surface: a bound on its hit points' error.
+
+    Parameters
+    ----------
+    center : (3, ...) float
+    radius : (...) float
+
+    Returns
+    -------
+    (...) float
+
+    Notes
+    -----
+    A re-projected point's error per component is at most
+    ``gamma_2 |p_i| + gamma_6 r |n_i|``; a spawned ray's test recomputes
+    ``f = o - c`` (another ``gamma_1 (|p_i| + |c_i|)``) and compares ``|f|^2`` with
+    ``r^2`` (about ``gamma_2 r``). Projected on the unit normal n, the sums
+    ``sum_i |n_i| |p_i|`` and ``sum_i |n_i| |c_i|`` are at most ``|p| <= |c| + r``
+    and ``|c|`` (Cauchy-Schwarz), so the bound is one number per sphere:
+    ``(gamma_3 + gamma_1) |c| + (gamma_3 + gamma_8) r``, doubled to spare.
+    """
+    dtype = np.asarray(radius).dtype
+    c = vecmath.norm(center)
+    return 2.0 * (
+        (gamma(3, dtype) + gamma(1, dtype)) * c + (gamma(3, dtype) + gamma(8, dtype)) * radius
     )
-    return Surface(point=point, normal=normal, band=2.0 * error)
