@@ -185,6 +185,8 @@ def bench(shared: Path, own: Path, *, repeat: int, quick: bool) -> dict:
     """Run every section; returns a JSON-ready dict of the results."""
     size = "96x96" if quick else "512x512"
     big = ("160x120", "4") if quick else ("640x480", "9")
+    # The bench README's settings for spheres-N (one worker is added where needed).
+    big_args = ("--size", big[0], "--spp", big[1], "--depth", "3")
     results: dict = {"machine": machine(), "repeat": repeat, "quick": quick}
     course = shared / "cs148" / "scenes"
     bench_dir = shared / "bench"
@@ -203,18 +205,7 @@ def bench(shared: Path, own: Path, *, repeat: int, quick: bool) -> dict:
 
     spheres5 = bench_dir / "spheres-5.scd"
     if spheres5.exists():
-        ours = run_render(
-            spheres5,
-            "--size",
-            big[0],
-            "--spp",
-            big[1],
-            "--depth",
-            "3",
-            "--workers",
-            "1",
-            repeat=repeat,
-        )
+        ours = run_render(spheres5, *big_args, "--workers", "1", repeat=repeat)
         pov = None if quick else run_povray(bench_dir / "spheres-5.pov", repeat=repeat)
         results["pov-ray"] = {
             "ours": ours,
@@ -226,18 +217,7 @@ def bench(shared: Path, own: Path, *, repeat: int, quick: bool) -> dict:
     for name in SCALING_SCENES:
         path = bench_dir / f"{name}.scd"
         if path.exists():
-            scaling[name] = run_render(
-                path,
-                "--size",
-                big[0],
-                "--spp",
-                big[1],
-                "--depth",
-                "3",
-                "--workers",
-                "1",
-                repeat=repeat,
-            )
+            scaling[name] = run_render(path, *big_args, "--workers", "1", repeat=repeat)
     if len(scaling) == len(SCALING_SCENES):
         scaling["ratio_1000_10"] = (
             scaling["spheres-1000"]["seconds"] / scaling["spheres-10"]["seconds"]

@@ -161,7 +161,7 @@ def render_full(
     """
     started = time.perf_counter()
     settings = make_settings(size=size, spp=spp, depth=depth, dtype=dtype, jitter=jitter, seed=seed)
-    world = _as_world(scene).astype(settings.dtype)
+    world = as_world(scene).astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
     plan = make_plan(world, spp=settings.spp, depth=settings.depth, force_all=force_all)
@@ -205,7 +205,8 @@ def make_settings(
     return Settings(width, height, k, int(depth), dtype, bool(jitter), int(seed))
 
 
-def _as_world(scene: Scene | World | str | Path) -> World:
+def as_world(scene: Scene | World | str | Path) -> World:
+    """A scene given as a path, a parsed model or arrays, as arrays (a World)."""
     if isinstance(scene, World):
         return scene
     if isinstance(scene, str | Path):

@@ -64,8 +64,9 @@ from numpy.typing import NDArray
 from raytracer.errors import SceneError
 from raytracer.film import to_8bit
 from raytracer.intersect import BVH_THRESHOLD
+from raytracer.render import as_world
 from raytracer.scene.model import Scene
-from raytracer.world import World, flatten
+from raytracer.world import World
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -440,7 +441,7 @@ def run_study_full(
     # the same world dozens of times and must neither crash on nor repeat them.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        world = _as_world(scene)
+        world = as_world(scene)
         ref_setting, ref_image, ref_seconds, ref_rays = _reference(
             world, reference, quick=quick, size=size, workers=workers
         )
@@ -490,16 +491,6 @@ def run_study_full(
         warnings=_distinct(caught),
         bvh_difference=bvh_difference,
     )
-
-
-def _as_world(scene: Scene | World | str | Path) -> World:
-    if isinstance(scene, World):
-        return scene
-    if isinstance(scene, str | Path):
-        from raytracer.scene import load_scene
-
-        scene = load_scene(scene)
-    return flatten(scene)
 
 
 def _reference(world, reference, *, quick, size, workers):
