@@ -6,7 +6,7 @@ by box tests, all vectorised, so that Python only loops over tree levels:
 1. **Traversal** (:func:`traverse`) goes breadth first, one tree level per step,
    over ``(packet, node)`` and ``(ray, node)`` pairs. Consecutive rays of a batch
    are spatially coherent (camera rays come in pixel blocks, and compaction
-   keeps their order), so runs of ``PACKET_SIZE`` rays whose directions agree
+   keeps their order), so runs of ``PACKET_SIZES[0]`` rays whose directions agree
    travel together as a packet, bounded by the box of their origins and the
    interval of their inverse directions and slab-tested with interval arithmetic
    (Boulos et al., "Interval arithmetic for ray packets"); other rays go alone.
@@ -323,14 +323,15 @@ class Pairs:
     enter: NDArray
 
 
-# Rays travel in packets of consecutive rays (64, then 8) while the packet is
-# coherent: at the root, every direction component must vary by at most
-# COHERENT_SPREAD across it (camera rays of a pixel block, shadow rays towards
-# one light), else its rays start on their own (mirror bounces off curved
-# surfaces); further down, a packet whose beam is much wider than the node it
-# has reached is split into the next size, since its box tests would then admit
-# rays the node's children exclude.
-PACKET_SIZES = (64, 8, 1)
+# Rays travel in packets of 32 consecutive rays while the packet is coherent:
+# at the root, every direction component must vary by at most COHERENT_SPREAD
+# across it (camera rays of a pixel block, shadow rays towards one light), else
+# its rays start on their own (mirror bounces off curved surfaces); further down,
+# a packet whose beam is much wider than the node it has reached goes on as
+# single rays, since its box tests would then admit rays the node's children
+# exclude. Measured over the course scenes, 32 beat 64, and a middle size of 8
+# cost more in bookkeeping than it saved.
+PACKET_SIZES = (32, 1)
 COHERENT_SPREAD = 0.2
 # A packet is wide once its beam is this many times its node's size (measured: 1
 # split too eagerly for camera rays, 16 too late for shadow rays).
