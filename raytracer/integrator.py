@@ -88,11 +88,11 @@ class _Rays:
         """The rays at indices ``keep``, in order (compaction)."""
         shared = self.origin.shape[1] == 1
         return _Rays(
-            origin=self.origin if shared else vecmath.columns(self.origin, keep),
-            direction=vecmath.columns(self.direction, keep),
-            t_min=self.t_min if np.ndim(self.t_min) == 0 else self.t_min[keep],
-            throughput=self.throughput[keep],
-            sample=self.sample[keep],
+            origin=self.origin if shared else _pick(self.origin, keep),
+            direction=_pick(self.direction, keep),
+            t_min=self.t_min if np.ndim(self.t_min) == 0 else _pick(self.t_min, keep),
+            throughput=_pick(self.throughput, keep),
+            sample=_pick(self.sample, keep),
         )
 
 
@@ -168,7 +168,7 @@ def render_tile(
             hits = geometry.closest(rays.origin, rays.direction, rays.t_min, np.inf)
             found = np.flatnonzero(hits.prim >= 0)
             rays = rays.take(found)
-            hits = Hits(hits.t[found], hits.prim[found])
+            hits = Hits(_pick(hits.t, found), _pick(hits.prim, found))
         if not found.size:
             break
         with stats.timer("surface"):
@@ -285,30 +285,26 @@ def _in_shadow(geometry: Geometry, at: _HitPoints, light: lights.LightSample, li
     or another surface through the same point (the seams of the course's wall
     spheres), not occluders (SPEC.md section 3).
     """
-    band = at.band[lit]
+    band = _pick(at.band, lit)
     if light.position is None:
-        origin = lights.offset_origin(
-            vecmath.columns(at.point, lit), vecmath.columns(at.leave, lit), band
-        )
+        origin = lights.offset_origin(_pick(at.point, lit), _pick(at.leave, lit), band)
         return geometry.occluded(origin, _columns(light.to_light, lit), band, np.inf)
     return geometry.occluded(
         light.position,
-        -vecmath.columns(light.to_light, lit),
-        light.margin[lit],
-        light.distance[lit] - 2 * band,
-        exclude=at.prim[lit],
+        -_pick(light.to_light, lit),
+        _pick(light.margin, lit),
+        _pick(light.distance, lit) - 2 * band,
+        exclude=_pick(at.prim, lit),
     )
 
 
 def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular) -> None:
     """Add one light's Lambertian and specular terms at the visible hits."""
-    idx = mat[visible]
-    c = vecmath.columns(color, visible)
+    idx = _pick(mat, visible)
+    c = _pick(color, visible)
     intensity = _columns(light.intensity, visible)
     if plan.diffuse:
-        vecmath.add_columns(
-            diffuse, visible, shading.lambert(c, m.ml[idx], intensity, cos_nl[visible])
-        )
+        _add(diffuse, visible, shading.lambert(c, m.ml[idx], intensity, _pick(cos_nl, visible)))
     if plan.specular:
         term = shading.specular(
             c,
@@ -316,18 +312,38 @@ def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specula
             m.msm[idx],
             m.msp[idx],
             intensity,
-            vecmath.columns(at.normal, visible),
+            _pick(at.normal, visible),
             _columns(light.to_light, visible),
-            vecmath.columns(at.view, visible),
+            _pick(at.view, visible),
         )
-        vecmath.add_columns(specular, visible, term)
+        _add(specular, visible, term)
+
+
+def _pick(v: NDArray, idx: NDArray) -> NDArray:
+    """The entries (last axis) at increasing indices ``idx``; all of them: ``v`` itself.
+
+    Every index set here comes from ``np.flatnonzero`` (or a subset of one), so a
+    full-length set is the identity, and the gather (the costliest step of shading
+    a batch that is lit throughout) can be skipped.
+    """
+    if len(idx) == v.shape[-1]:
+        return v
+    return v.take(idx, axis=-1)
+
+
+def _add(v: NDArray, idx: NDArray, values: NDArray) -> None:
+    """``v[:, idx] += values`` for increasing ``idx`` (in place, all at once when full)."""
+    if len(idx) == v.shape[-1]:
+        v += values
+    else:
+        vecmath.add_columns(v, idx, values)
 
 
 def _columns(v: NDArray, idx: NDArray) -> NDArray:
     """Columns ``idx`` of a ``(3, N)`` array; a shared ``(3, 1)`` column is broadcast."""
     if v.shape[1] == 1:
         return np.broadcast_to(v, (3, len(idx)))
-    return vecmath.columns(v, idx)
+    return _pick(v, idx)
 
 
 def _spawn_mirror_rays(world: World, plan: Plan, rays: _Rays, at: _HitPoints) -> _Rays:
@@ -338,14 +354,14 @@ def _spawn_mirror_rays(world: World, plan: Plan, rays: _Rays, at: _HitPoints) ->
     else:
         keep = np.flatnonzero(mr * rays.throughput != 0)
     direction, _ = vecmath.safe_normalize(
-        vecmath.reflect(vecmath.columns(at.view, keep), vecmath.columns(at.normal, keep))
+        vecmath.reflect(_pick(at.view, keep), _pick(at.normal, keep))
     )
     return _Rays(
         origin=lights.offset_origin(
-            vecmath.columns(at.point, keep), vecmath.columns(at.leave, keep), at.band[keep]
+            _pick(at.point, keep), _pick(at.leave, keep), _pick(at.band, keep)
         ),
         direction=direction,
-        t_min=at.band[keep],
-        throughput=rays.throughput[keep] * mr[keep],
-        sample=rays.sample[keep],
+        t_min=_pick(at.band, keep),
+        throughput=_pick(rays.throughput, keep) * _pick(mr, keep),
+        sample=_pick(rays.sample, keep),
     )
