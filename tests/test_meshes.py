@@ -5,11 +5,11 @@ written here, which must show no leaks: every camera ray whose line passes insid
 mesh's inscribed sphere hits it, every one outside its circumscribed sphere misses.
 """
 
-from itertools import product
 from pathlib import Path
 
 import numpy as np
 import pytest
+from closed_meshes import sphere_mesh
 
 from raytracer import cast_rays, flatten, load_scene, render, render_full
 from raytracer.world import World
@@ -79,33 +79,6 @@ def test_teapot_bvh_matches_brute_force():
 
 # --------------------------------------------------------------------------------------
 # A closed mesh of our own
-
-
-def sphere_mesh(levels=3):
-    """An octahedron split ``levels`` times and pushed onto the unit sphere: closed."""
-    v = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
-    v = [tuple(float(c) for c in p) for p in v]
-    faces = []
-    for a, b, c in product((0, 1), (2, 3), (4, 5)):
-        n = np.cross(np.subtract(v[b], v[a]), np.subtract(v[c], v[a]))
-        faces.append((a, b, c) if n @ np.add(np.add(v[a], v[b]), v[c]) > 0 else (a, c, b))
-    index = {p: i for i, p in enumerate(v)}
-
-    def mid(i, j):
-        p = tuple((np.array(v[i]) + np.array(v[j])) / 2)
-        if p not in index:
-            index[p] = len(v)
-            v.append(p)
-        return index[p]
-
-    for _ in range(levels):
-        out = []
-        for a, b, c in faces:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
-            out += [(a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca)]
-        faces = out
-    v = np.array(v)
-    return v / np.linalg.norm(v, axis=1, keepdims=True), np.array(faces)
 
 
 def write_obj(path, v, faces):
