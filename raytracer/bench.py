@@ -309,7 +309,10 @@ def report(results: dict) -> str:
         )
     if "pov-ray" in results:
         p = results["pov-ray"]
-        pov = "not installed" if p["povray_seconds"] is None else f"{p['povray_seconds']:.2f} s"
+        if p["povray_seconds"] is not None:
+            pov = f"{p['povray_seconds']:.2f} s"
+        else:
+            pov = "not run with --quick" if results["quick"] else "not installed"
         ratio = "" if p["ratio"] is None else f", ratio {p['ratio']:.2f}"
         lines.append(
             f"\nspheres-5, one worker: {p['ours']['seconds']:.2f} s "
