@@ -90,27 +90,34 @@ def reflect(d: NDArray, n: NDArray) -> NDArray:
     return d - 2.0 * dot(d, n) * n
 
 
-def transform_points(m: NDArray, p: NDArray) -> NDArray:
-    """Apply affine maps to points: ``m (..., 3, 4)`` to ``p (3, ...)``.
+def affine_rows(m: NDArray, v: NDArray, *, translate: bool) -> list[NDArray]:
+    """The three components of ``m v`` (plus the translation for points), as a list.
 
-    ``m``'s leading axes broadcast against ``p``'s trailing ones, so one matrix
-    ``(3, 4)`` maps a whole batch and ``(N, 3, 4)`` maps point i by matrix i.
-    The sums are written out (no BLAS) so that every element is computed by the
-    same sequence of roundings whichever batch it is in.
+    ``m (..., 3, 4)``'s leading axes broadcast against ``v (3, ...)``'s trailing
+    ones, so one matrix ``(3, 4)`` maps a whole batch, ``(N, 3, 4)`` maps vector i
+    by matrix i, and ``(L, 1, 3, 4)`` maps every vector by every matrix. The sums
+    are written out and accumulated in place (no BLAS), so that every element is
+    computed by the same sequence of roundings whichever batch it is in.
     """
-    return np.stack(
-        [
-            m[..., i, 0] * p[0] + m[..., i, 1] * p[1] + m[..., i, 2] * p[2] + m[..., i, 3]
-            for i in range(3)
-        ]
-    )
+    rows = []
+    for i in range(3):
+        row = m[..., i, 0] * v[0]
+        row += m[..., i, 1] * v[1]
+        row += m[..., i, 2] * v[2]
+        if translate:
+            row += m[..., i, 3]
+        rows.append(row)
+    return rows
+
+
+def transform_points(m: NDArray, p: NDArray) -> NDArray:
+    """Apply affine maps ``m (..., 3, 4)`` to points ``p (3, ...)``; see :func:`affine_rows`."""
+    return np.stack(affine_rows(m, p, translate=True))
 
 
 def transform_vectors(m: NDArray, v: NDArray) -> NDArray:
     """Apply the linear part of affine maps ``m (..., 3, 4)`` to vectors ``v (3, ...)``."""
-    return np.stack(
-        [m[..., i, 0] * v[0] + m[..., i, 1] * v[1] + m[..., i, 2] * v[2] for i in range(3)]
-    )
+    return np.stack(affine_rows(m, v, translate=False))
 
 
 def transpose_vectors(m: NDArray, v: NDArray) -> NDArray:

@@ -164,7 +164,6 @@ class World:
     lights: LightSet
     camera: CameraRig
     source: str = "<scene>"
-    notes: tuple[str, ...] = field(default=())
 
     @property
     def dtype(self) -> np.dtype:

@@ -20,7 +20,7 @@ and take the fast world-space path; the others are ellipsoids.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +40,12 @@ class RoundSpheres:
     center: NDArray  # (3, P), component-major for fast gathers
     radius: NDArray  # (P,)
     material: NDArray
+    # Each sphere's error band (one number per sphere), worked out once here
+    # rather than for every hit.
+    band: NDArray = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "band", spheres.band(self.center, self.radius))
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Boxes ``(lo, hi)``, each ``(P, 3)``."""
@@ -69,7 +75,12 @@ class RoundSpheres:
     def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the sphere each hit."""
         return spheres.surface(
-            self.center.take(prims, axis=1), self.radius[prims], origins, directions, t
+            self.center.take(prims, axis=1),
+            self.radius[prims],
+            origins,
+            directions,
+            t,
+            self.band[prims],
         )
 
 

@@ -75,12 +75,12 @@ def intersect(
     m = object_from_world
     # The ray in the ellipsoid's frame, component by component (a shared origin
     # maps to one point per ellipsoid, and costs nothing per ray).
-    o = [_row(m, i, origins, translate=True) for i in range(3)]
-    d = [_row(m, i, directions, translate=False) for i in range(3)]
+    o = vecmath.affine_rows(m, origins, translate=True)
+    d = vecmath.affine_rows(m, directions, translate=False)
 
-    a = _dot(d, d)
-    b = _dot(o, d)
-    c = _dot(o, o)
+    a = vecmath.dot(d, d)
+    b = vecmath.dot(o, d)
+    c = vecmath.dot(o, o)
     c -= 1.0
     valid = a > 0  # a zero (or underflowed) direction never hits
 
@@ -103,24 +103,6 @@ def intersect(
     q += b
     np.negative(q, out=q)
     return nearest_root(q, c, a, valid, t_min, t_max)
-
-
-def _row(m: NDArray, i: int, v: NDArray, *, translate: bool) -> NDArray:
-    """Component i of ``m v`` (+ the translation for points), accumulated in place."""
-    out = m[..., i, 0] * v[0]
-    out += m[..., i, 1] * v[1]
-    out += m[..., i, 2] * v[2]
-    if translate:
-        out += m[..., i, 3]
-    return out
-
-
-def _dot(u: list, v: list) -> NDArray:
-    """Dot products of component lists, accumulated in place."""
-    out = u[0] * v[0]
-    out += u[1] * v[1]
-    out += u[2] * v[2]
-    return out
 
 
 def surface(

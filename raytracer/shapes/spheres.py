@@ -104,6 +104,7 @@ def surface(
     origins: NDArray,
     directions: NDArray,
     t: NDArray,
+    band_of: NDArray | None = None,
 ) -> Surface:
     """Hit points, normals and error bands of rays on the spheres they hit.
 
@@ -116,6 +117,8 @@ def surface(
     directions : (3, N) float
     t : (N,) float
         Hit distances from :func:`intersect`.
+    band_of : (N,) float or None
+        :func:`band` of each hit's sphere, if it was computed in advance.
 
     Returns
     -------
@@ -129,7 +132,9 @@ def surface(
     """
     normal, _ = vecmath.safe_normalize(origins + t * directions - center)
     point = center + radius * normal
-    return Surface(point=point, normal=normal, band=band(center, radius))
+    if band_of is None:
+        band_of = band(center, radius)
+    return Surface(point=point, normal=normal, band=band_of)
 
 
 def band(center: NDArray, radius: NDArray) -> NDArray:
