@@ -35,6 +35,9 @@ BVH_THRESHOLD = 16
 # that the temporaries of a test stay in the L2 cache: measured here, 8k-50k
 # elements per array ran twice as fast as 400k.
 CHUNK_ELEMENTS = 1 << 15
+# Rays from one point are sorted by direction for the BVH from this many on
+# (fewer hardly fill a packet).
+SORT_MIN = 64
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,7 @@ class Geometry:
             parts.append(_Part(kind, accel.build(*kind.bounds())))
         # Brute-force parts first: their hits then bound the tree traversals.
         self.parts = sorted(parts, key=lambda part: part.bvh is not None)
+        self.bvh_parts = sum(part.bvh is not None for part in self.parts)
         for number, part in enumerate(self.parts):
             self.part_of[part.kind.ids] = number
             self.local_of[part.kind.ids] = np.arange(len(part.kind.ids))
@@ -186,6 +190,24 @@ class Geometry:
         """
         n = directions.shape[1]
         t_min, t_max = self._segments(t_min, t_max, n)
+        if origins.shape[1] == 1 and n >= SORT_MIN and self.bvh_parts:
+            # Rays from one point (shadow rays cast from a point light): sorted by
+            # direction, neighbours in the batch form narrow packets that the BVH
+            # traverses together, whatever order the hits they go to came in.
+            order = accel.direction_order(directions)
+            blocked = np.empty(n, dtype=bool)
+            blocked[order] = self._occluded(
+                origins,
+                columns(directions, order),
+                t_min[order],
+                t_max[order],
+                None if exclude is None else exclude[order],
+            )
+            return blocked
+        return self._occluded(origins, directions, t_min, t_max, exclude)
+
+    def _occluded(self, origins, directions, t_min, t_max, exclude) -> NDArray:
+        n = directions.shape[1]
         blocked = np.zeros(n, dtype=bool)
         for part in self.parts:
             # Rays already blocked by an earlier kind need no further tests.
@@ -322,7 +344,7 @@ def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
 
 def _expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArray]:
     """(ray, leaf) pairs to (ray, primitive) tests, in the same order."""
-    prims = bvh.leaf_prims[leaf]  # (P, leaf_size), padded with -1
+    prims = bvh.leaf_prims[leaf]  # (P, W), padded with -1
     real = prims >= 0
     return np.broadcast_to(ray[:, None], prims.shape)[real], prims[real]
 

@@ -133,14 +133,20 @@ def random_rays(rng, n, maps, boxes, dtype):
     return o.astype(dtype), d.astype(dtype)
 
 
+def every_hit(world, o, d, t_min, t_max):
+    """``(P, N)`` distances of every ray on every primitive, from the kernels alone."""
+    t_all = np.full((world.spheres.count, d.shape[1]), np.inf, dtype=d.dtype)
+    for kind in kinds_of(world):
+        t_all[kind.ids] = kind.intersect_all(o, d, t_min, t_max)
+    return t_all
+
+
 def expected_closest(world, o, d, t_min, t_max):
     """Brute force from the kernels, independently of Geometry: ``(t, prim)``.
 
     Every ray against every primitive; the smallest t, and on a tie the lowest id.
     """
-    t_all = np.full((world.spheres.count, d.shape[1]), np.inf, dtype=d.dtype)
-    for kind in kinds_of(world):
-        t_all[kind.ids] = kind.intersect_all(o, d, t_min, t_max)
+    t_all = every_hit(world, o, d, t_min, t_max)
     prim = np.argmin(t_all, axis=0)  # argmin returns the first (lowest id) of equal values
     t = t_all[prim, np.arange(d.shape[1])]
     return t, np.where(np.isfinite(t), prim, NO_HIT)
@@ -225,7 +231,12 @@ def test_bvh_equals_brute_force(
 @SCENES
 @given(count=st.integers(2, 60), seed=st.integers(0, 2**32 - 1))
 def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
-    """Camera rays share one ``(3, 1)`` origin: the packet path; still bitwise equal."""
+    """Camera rays share one ``(3, 1)`` origin: the packet path; still bitwise equal.
+
+    Shadow rays from a point light share one too, and ``occluded`` sorts them by
+    direction first: it must still answer each ray in its own place, with its own
+    segment and its own excluded primitive.
+    """
     rng = np.random.default_rng(seed)
     maps = random_scene(rng, count, 0.3, (-2.0, 1.0), (0.0, 2.0), 0.2)
     world = make_world(maps)
@@ -233,8 +244,17 @@ def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
     target = rng.uniform(-1, 1, (3, 1024)) * np.abs(maps[:, :, 3]).max()
     d = normalize(target - eye)
     want_t, want_prim = expected_closest(world, eye, d, 0.0, np.inf)
-    got = Geometry(world, accelerate=True).closest(eye, d)
+    geometry = Geometry(world, accelerate=True)
+    got = geometry.closest(eye, d)
     assert np.array_equal(got.t, want_t) and np.array_equal(got.prim, want_prim)
+
+    t_max = np.linalg.norm(target - eye, axis=0) * rng.uniform(0.2, 1.5, d.shape[1])
+    exclude = np.where(rng.random(d.shape[1]) < 0.5, want_prim, rng.integers(-1, count, d.shape[1]))
+    t_all = every_hit(world, eye, d, 0.0, t_max)
+    some = exclude >= 0
+    t_all[exclude[some], np.flatnonzero(some)] = np.inf
+    blocked = geometry.occluded(eye, d, 0.0, t_max, exclude=exclude)
+    assert np.array_equal(blocked, np.isfinite(t_all).any(axis=0))
 
 
 def test_coincident_spheres_tie_to_the_lowest_id():
@@ -335,6 +355,41 @@ def test_traverse_never_rejects_a_box_the_ray_meets(count, coherent, shared_orig
                 f"{t_min[i]!r}..{t_max[i]!r}) meets leaf {leaf} "
                 f"[{bvh.lo[leaf].tolist()}, {bvh.hi[leaf].tolist()}] but was rejected"
             )
+
+
+def camera_rays(maps, side):
+    """``side x side`` rays from an eye beyond the scene through a grid across it,
+    row by row: consecutive rays are coherent (packets)."""
+    reach = np.abs(maps[:, :, 3]).max()
+    # Far and to one side: a narrow beam whose direction components keep their signs.
+    eye = np.array([[2 * reach], [2 * reach], [20 * reach + 10]])
+    u, v = np.meshgrid(np.linspace(-reach, reach, side), np.linspace(-reach, reach, side))
+    target = np.stack([u.ravel(), v.ravel(), np.zeros(side * side)])
+    return eye, normalize(target - eye)
+
+
+def test_traverse_in_small_steps_finds_the_same_pairs(monkeypatch):
+    """Fronts cut into pieces of STEP_PAIRS (for the cache) lose and add no pair."""
+    rng = np.random.default_rng(7)
+    maps = random_scene(rng, 120, 0.3, (-2.0, 0.0), (0.0, 1.5), 0.0)
+    world = make_world(maps)
+    bvh = accel.build(*world.spheres.bounds())
+    found = 0
+    for o, d in [
+        random_rays(rng, 3000, maps, (bvh.lo, bvh.hi), np.float64),
+        camera_rays(maps, 64),
+    ]:
+        inverse = accel.safe_inverse(d)
+        segment = (np.zeros(d.shape[1]), np.full(d.shape[1], np.inf))
+        whole = accel.traverse(bvh, o, inverse, *segment)
+        monkeypatch.setattr(accel, "STEP_PAIRS", 7)
+        pieces = accel.traverse(bvh, o, inverse, *segment)
+        monkeypatch.undo()
+        found += len(whole.ray)
+        assert sorted(zip(whole.ray, whole.leaf, whole.enter, strict=True)) == sorted(
+            zip(pieces.ray, pieces.leaf, pieces.enter, strict=True)
+        )
+    assert found > 7 * 20  # many steps were cut into pieces
 
 
 @pytest.mark.parametrize("zero", [0.0, -0.0])
