@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from raytracer import accel, vecmath
-from raytracer.shapes import Surface, kinds_of
+from raytracer.cull import TangentPlanes
+from raytracer.shapes import RoundSpheres, Surface, kinds_of
 from raytracer.vecmath import columns
 from raytracer.world import World
 
@@ -59,10 +60,28 @@ class Hits:
 
 @dataclass
 class _Part:
-    """One primitive kind with its BVH (None: brute force)."""
+    """One primitive kind with its BVH (None: brute force).
+
+    A brute-force part of round spheres may hold walls (:mod:`raytracer.cull`):
+    shadow rays then test ``rest`` (the others, None if none) densely and the
+    ``walls`` only where their segments reach the walls' tangent ``planes``.
+    """
 
     kind: object
     bvh: accel.BVH | None
+    walls: object = None
+    planes: TangentPlanes | None = None
+    rest: object = None
+
+    def with_walls(self, walls: NDArray, eye: NDArray) -> _Part:
+        """The same part, with its round spheres of global ids ``walls`` marked as walls."""
+        which = np.isin(self.kind.ids, walls)
+        if self.bvh is not None or not isinstance(self.kind, RoundSpheres) or not which.any():
+            return self
+        wall = self.kind.select(np.flatnonzero(which))
+        rest = self.kind.select(np.flatnonzero(~which)) if not which.all() else None
+        planes = TangentPlanes.facing(wall.center, wall.radius, eye)
+        return _Part(self.kind, None, wall, planes, rest)
 
 
 class Geometry:
@@ -87,7 +106,8 @@ class Geometry:
         self.part_of = np.zeros(self.count, dtype=np.intp)
         self.local_of = np.zeros(self.count, dtype=np.intp)
         parts = []
-        for kind in kinds_of(world):
+        kinds = kinds_of(world)
+        for kind in kinds:
             size = len(kind.ids)
             if not (size > BVH_THRESHOLD if accelerate is None else accelerate):
                 parts.append(_Part(kind, None))
@@ -97,6 +117,9 @@ class Geometry:
                 parts.append(_Part(kind.select(big), None))
                 kind = kind.select(np.setdiff1d(np.arange(size), big))
             parts.append(_Part(kind, accel.build(*kind.bounds())))
+        if accelerate is None:
+            walls = _wall_spheres(world, kinds)
+            parts = [part.with_walls(walls, world.camera.eye) for part in parts]
         # Brute-force parts first: their hits then bound the tree traversals.
         self.parts = sorted(parts, key=lambda part: part.bvh is not None)
         self.bvh_parts = sum(part.bvh is not None for part in self.parts)
@@ -218,13 +241,16 @@ class Geometry:
             lo, hi = t_min[live], t_max[live]
             skip = None if exclude is None else exclude[live]
             if part.bvh is None:
-                for rays in _chunks(len(live), len(part.kind.ids)):
-                    t = part.kind.intersect_all(
-                        _take(o, rays), columns(d, rays), lo[rays], hi[rays]
-                    )
+                if part.walls is not None:
+                    blocked[live[self._walls_between(part, o, d, lo, hi, skip)]] = True
+                dense = part.kind if part.walls is None else part.rest
+                for rays in _chunks(len(live), 0 if dense is None else len(dense.ids)):
+                    if dense is None:
+                        break
+                    t = dense.intersect_all(_take(o, rays), columns(d, rays), lo[rays], hi[rays])
                     hit = np.isfinite(t)
                     if skip is not None:
-                        hit &= part.kind.ids[:, None] != skip[rays]
+                        hit &= dense.ids[:, None] != skip[rays]
                     blocked[live[rays][hit.any(axis=0)]] = True
                 continue
             pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
@@ -290,6 +316,33 @@ class Geometry:
         )
 
     @staticmethod
+    def _walls_between(part, origins, directions, t_min, t_max, skip) -> NDArray:
+        """Which rays' segments meet a wall sphere (other than their ``skip`` id).
+
+        Only the (ray, wall) pairs whose segment reaches the wall's tangent plane
+        are tested: for shadow rays within a room, hardly any.
+        """
+        kind = part.walls
+        n = directions.shape[1]
+        blocked = np.zeros(n, dtype=bool)
+        for rays in _chunks(n, len(kind.ids)):
+            o, d = _take(origins, rays), columns(directions, rays)
+            may = part.planes.entry(o, d) < t_max[rays]
+            if skip is not None:
+                may &= kind.ids[:, None] != skip[rays]
+            for wall in np.flatnonzero(may.any(axis=1)):
+                which = np.flatnonzero(may[wall] & ~blocked[rays])
+                t = kind.intersect_pairs(
+                    np.full(which.size, wall),
+                    _take(o, which),
+                    d[:, which],
+                    t_min[rays][which],
+                    t_max[rays][which],
+                )
+                blocked[rays.start + which[np.isfinite(t)]] = True
+        return np.flatnonzero(blocked)
+
+    @staticmethod
     def _nearest_in_leaves(part, ray, leaf, origins, directions, t_min, t_max, best) -> None:
         """Test (ray, leaf) pairs and keep each ray's nearest hit among them."""
         if not ray.size:
@@ -325,6 +378,37 @@ class _Nearest:
         better = (t < old_t) | ((t == old_t) & (prim < old_prim) & np.isfinite(t))
         self.t[rays] = np.where(better, t, old_t)
         self.prim[rays] = np.where(better, prim, old_prim)
+
+
+# A round sphere is a wall when its radius is this many times the size of the
+# rest of the scene: its tangent plane then departs from it by at most 1/32 of
+# that size within the scene.
+WALL_RATIO = 16.0
+
+
+def _wall_spheres(world: World, kinds: list) -> NDArray:
+    """Global ids of the round spheres that are walls (see :mod:`raytracer.cull`).
+
+    Candidates are the primitives whose box is big next to the box of everything
+    (:func:`_big_primitives`, over all kinds at once); the rest of the scene is
+    the box of the eye, the point lights and every other primitive; a round
+    candidate whose radius is ``WALL_RATIO`` times that box's largest side is a wall.
+    """
+    lo = np.concatenate([kind.bounds()[0] for kind in kinds])
+    hi = np.concatenate([kind.bounds()[1] for kind in kinds])
+    ids = np.concatenate([kind.ids for kind in kinds])
+    big = _big_primitives(lo, hi)
+    rest = np.setdiff1d(np.arange(len(ids)), big)
+    points = np.concatenate([world.camera.eye[None], world.lights.point_position])
+    rest_lo = np.concatenate([lo[rest], points]).min(axis=0)
+    rest_hi = np.concatenate([hi[rest], points]).max(axis=0)
+    size = float((rest_hi - rest_lo).max())
+    walls = []
+    for kind in kinds:
+        if isinstance(kind, RoundSpheres):
+            candidate = np.isin(kind.ids, ids[big])
+            walls.append(kind.ids[candidate & (kind.radius > WALL_RATIO * size)])
+    return np.concatenate(walls) if walls else np.zeros(0, dtype=np.intp)
 
 
 def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
