@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer import vecmath
+
 LEAF_SIZE = 8
 
 
@@ -460,8 +462,8 @@ def traverse(
 def direction_order(directions: NDArray) -> NDArray:
     """An order of rays that puts neighbouring directions next to each other.
 
-    Directions are binned on a cube map of ``6 x 64 x 64`` cells (the face of
-    the largest component, then the two others divided by it), row by row. Rays
+    Directions are binned on a cube map of ``6 x 64 x 64`` cells
+    (:func:`raytracer.vecmath.cube_cell`), row by row. Rays
     from one point in this order come in runs of a narrow cone, which travel the
     tree as packets.
 
@@ -481,19 +483,8 @@ def direction_order(directions: NDArray) -> NDArray:
     >>> direction_order(d).tolist()
     [0, 2, 1]
     """
-    size = 64
-    magnitude = np.abs(directions)
-    face = np.argmax(magnitude, axis=0)
-    major = np.take_along_axis(directions, face[None], axis=0)[0]
-    # A zero direction (which no ray has, but a caller may pass) lands in a cell too.
-    major_size = np.maximum(np.abs(major), np.finfo(directions.dtype).tiny)
-    u = np.where(face == 0, directions[1], directions[0]) / major_size
-    v = np.where(face == 2, directions[1], directions[2]) / major_size
-    cell_u = np.clip(((u + 1) * (size / 2)).astype(np.intp), 0, size - 1)
-    cell_v = np.clip(((v + 1) * (size / 2)).astype(np.intp), 0, size - 1)
-    key = ((2 * face + (major < 0)) * size + cell_v) * size + cell_u
-    # 6 * 64 * 64 keys fit in 16 bits, which NumPy sorts by radix, in linear time.
-    return np.argsort(key.astype(np.int16), kind="stable")
+    # 16-bit cell ids, which NumPy sorts by radix, in linear time.
+    return np.argsort(vecmath.cube_cell(directions, 64), kind="stable")
 
 
 # Offsets of a node's two children from its first child, for (2, P) steps.

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from raytracer import accel, vecmath
 from raytracer.cull import TangentPlanes
+from raytracer.lightbuffer import LightBuffer
 from raytracer.shapes import RoundSpheres, Surface, kinds_of
 from raytracer.vecmath import columns
 from raytracer.world import World
@@ -39,6 +40,8 @@ CHUNK_ELEMENTS = 1 << 15
 # Rays from one point are sorted by direction for the BVH from this many on
 # (fewer hardly fill a packet).
 SORT_MIN = 64
+# Light buffers kept per geometry (one per point light and tree, in a render).
+MAX_BUFFERS = 32
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,7 @@ class Geometry:
             parts = [part.with_walls(walls, world.camera.eye) for part in parts]
         # Brute-force parts first: their hits then bound the tree traversals.
         self.parts = sorted(parts, key=lambda part: part.bvh is not None)
-        self.bvh_parts = sum(part.bvh is not None for part in self.parts)
+        self._buffers: dict[tuple, LightBuffer | None] = {}
         for number, part in enumerate(self.parts):
             self.part_of[part.kind.ids] = number
             self.local_of[part.kind.ids] = np.arange(len(part.kind.ids))
@@ -213,10 +216,20 @@ class Geometry:
         """
         n = directions.shape[1]
         t_min, t_max = self._segments(t_min, t_max, n)
-        if origins.shape[1] == 1 and n >= SORT_MIN and self.bvh_parts:
-            # Rays from one point (shadow rays cast from a point light): sorted by
-            # direction, neighbours in the batch form narrow packets that the BVH
-            # traverses together, whatever order the hits they go to came in.
+        # Rays from one point (shadow rays cast from a point light) look up the
+        # primitives of a tree in the point's light buffer, where it pays.
+        buffers = [
+            self._light_buffer(number, origins) if origins.shape[1] == 1 else None
+            for number in range(len(self.parts))
+        ]
+        traversed = [
+            part.bvh is not None and (buffer is None or buffer.long.any())
+            for part, buffer in zip(self.parts, buffers, strict=True)
+        ]
+        if origins.shape[1] == 1 and n >= SORT_MIN and any(traversed):
+            # Otherwise, sorted by direction, neighbours in the batch form narrow
+            # packets that the tree traverses together, whatever order the hits
+            # they go to came in.
             order = accel.direction_order(directions)
             blocked = np.empty(n, dtype=bool)
             blocked[order] = self._occluded(
@@ -225,14 +238,15 @@ class Geometry:
                 t_min[order],
                 t_max[order],
                 None if exclude is None else exclude[order],
+                buffers,
             )
             return blocked
-        return self._occluded(origins, directions, t_min, t_max, exclude)
+        return self._occluded(origins, directions, t_min, t_max, exclude, buffers)
 
-    def _occluded(self, origins, directions, t_min, t_max, exclude) -> NDArray:
+    def _occluded(self, origins, directions, t_min, t_max, exclude, buffers) -> NDArray:
         n = directions.shape[1]
         blocked = np.zeros(n, dtype=bool)
-        for part in self.parts:
+        for part, buffer in zip(self.parts, buffers, strict=True):
             # Rays already blocked by an earlier kind need no further tests.
             live = np.flatnonzero(~blocked)
             if not live.size:
@@ -244,17 +258,29 @@ class Geometry:
                 if part.walls is not None:
                     blocked[live[self._walls_between(part, o, d, lo, hi, skip)]] = True
                 dense = part.kind if part.walls is None else part.rest
-                for rays in _chunks(len(live), 0 if dense is None else len(dense.ids)):
-                    if dense is None:
-                        break
-                    t = dense.intersect_all(_take(o, rays), columns(d, rays), lo[rays], hi[rays])
-                    hit = np.isfinite(t)
-                    if skip is not None:
-                        hit &= dense.ids[:, None] != skip[rays]
-                    blocked[live[rays][hit.any(axis=0)]] = True
+                if dense is not None:
+                    for rays in _chunks(len(live), len(dense.ids)):
+                        t = dense.intersect_all(
+                            _take(o, rays), columns(d, rays), lo[rays], hi[rays]
+                        )
+                        hit = np.isfinite(t)
+                        if skip is not None:
+                            hit &= dense.ids[:, None] != skip[rays]
+                        blocked[live[rays][hit.any(axis=0)]] = True
                 continue
-            pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
-            all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
+            if buffer is not None:
+                all_rays, all_prims, rest = buffer.candidates(d, hi)
+                if rest.size:  # rays in long cells: through the tree
+                    d_rest = columns(d, rest)
+                    pairs = accel.traverse(
+                        part.bvh, o, accel.safe_inverse(d_rest), lo[rest], hi[rest]
+                    )
+                    more_rays, more_prims = _expand(part.bvh, rest[pairs.ray], pairs.leaf)
+                    all_rays = np.concatenate([all_rays, more_rays])
+                    all_prims = np.concatenate([all_prims, more_prims])
+            else:
+                pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
+                all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
             if skip is not None:
                 wanted = part.kind.ids[all_prims] != skip[all_rays]
                 all_rays, all_prims = all_rays[wanted], all_prims[wanted]
@@ -265,6 +291,28 @@ class Geometry:
                 )
                 blocked[live[ray[np.isfinite(t)]]] = True
         return blocked
+
+    def _light_buffer(self, number: int, origin: NDArray) -> LightBuffer | None:
+        """The light buffer of part ``number`` around a ``(3, 1)`` origin (cached), if any.
+
+        Only parts with a tree get one, and only if its lists stay short
+        (:data:`raytracer.lightbuffer.MAX_MEAN_LIST`); None otherwise.
+        """
+        part = self.parts[number]
+        if part.bvh is None:
+            return None
+        key = (number, origin.tobytes())
+        if key not in self._buffers:
+            if len(self._buffers) >= MAX_BUFFERS:
+                self._buffers.clear()
+            kind = part.kind
+            if isinstance(kind, RoundSpheres):
+                center, radius = kind.center, kind.radius
+            else:
+                lo, hi = kind.bounds()
+                center, radius = (0.5 * (lo + hi)).T, 0.5 * np.linalg.norm(hi - lo, axis=1)
+            self._buffers[key] = LightBuffer.build(origin[:, 0], center, radius)
+        return self._buffers[key]
 
     def surface(self, origins: NDArray, directions: NDArray, hits: Hits) -> Surface:
         """Points, outward normals and error bands of rays that hit something.

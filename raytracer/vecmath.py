@@ -129,3 +129,45 @@ def transpose_vectors(m: NDArray, v: NDArray) -> NDArray:
     return np.stack(
         [m[..., 0, i] * v[0] + m[..., 1, i] * v[1] + m[..., 2, i] * v[2] for i in range(3)]
     )
+
+
+# Which two components give a cube-map face's (u, v) coordinates, by the face's
+# major axis: x -> (y, z), y -> (x, z), z -> (x, y).
+CUBE_UV = ((1, 2), (0, 2), (0, 1))
+
+
+def cube_cell(directions: NDArray, size: int) -> NDArray:
+    """The cell of a cube map of ``6 x size x size`` cells that each direction falls in.
+
+    The face is that of the largest component (the first, on a tie) and its
+    sign; on it, ``u`` and ``v`` (:data:`CUBE_UV`) divided by the largest
+    component's size, in ``[-1, 1]``, are binned into ``size`` rows and columns.
+
+    Parameters
+    ----------
+    directions : (3, N) float
+        Any directions (a zero one falls in a cell too).
+    size : int
+        Cells along a face's side; at most 64, so that every cell id fits in
+        16 bits.
+
+    Returns
+    -------
+    (N,) int16
+        ``((2 face + negative) size + row) size + column``.
+
+    Examples
+    --------
+    >>> cube_cell(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, -1.0]]), 2).tolist()
+    [3, 23]
+    """
+    if not 0 < size <= 64:
+        raise ValueError(f"cube map size {size} is not in 1..64")
+    face = np.argmax(np.abs(directions), axis=0)
+    major = np.take_along_axis(directions, face[None], axis=0)[0]
+    major_size = np.maximum(np.abs(major), np.finfo(directions.dtype).tiny)
+    u = np.where(face == 0, directions[1], directions[0]) / major_size
+    v = np.where(face == 2, directions[1], directions[2]) / major_size
+    column = np.clip(((u + 1) * (size / 2)).astype(np.intp), 0, size - 1)
+    row = np.clip(((v + 1) * (size / 2)).astype(np.intp), 0, size - 1)
+    return (((2 * face + (major < 0)) * size + row) * size + column).astype(np.int16)

@@ -1,0 +1,200 @@
+"""Shadow rays cast from a point light, without a tree: a light buffer.
+
+Haines and Greenberg's light buffer ("The light buffer: a shadow-testing
+accelerator", IEEE CG&A, 1986): a cube of ``6 x CELLS x CELLS`` cells of
+directions around the light, each listing the primitives that a ray leaving the
+light through it may meet, with the distance at which each one begins. The
+tracer casts point-light shadow rays *from* the light (integrator.py), so a ray
+looks up its cell and tests only the listed primitives that begin before its
+segment ends: no traversal, no sort. In ``scene5``, where the light hangs inside
+the helix, that is under one test per ray, against about three box tests of a
+BVH traversal.
+
+A primitive is listed in every cell its bounding sphere's cone of directions,
+seen from the light, may overlap. The cone is bounded per direction component
+(an interval for each), then per face by interval division, to a rectangle of
+cells, grown by one cell each way against rounding in the lookup. Everything
+is conservative, so the same primitive tests decide every shadow as with the BVH.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer.vecmath import CUBE_UV, cube_cell
+
+CELLS = 32
+# A ray whose cell lists more primitives than this is left to the BVH: a pair
+# test costs about what a traversal's two box tests cost (measured here), and a
+# traversal of these trees takes about three to five. The spheres of a dense
+# cloud fill a few cells with a hundred each, and their rays go to the tree;
+# the rest of the cube stays cheap.
+LONG_LIST = 4
+# Above this many listed primitives per cell on average (a mesh seen from
+# nearby), building the lists is not worth it: no buffer is built.
+MAX_MEAN_LIST = 8.0
+# Margins: the bounding spheres grow by this fraction of the scene's size, and
+# the cones by this angle (radians); both far above any rounding here.
+GROW = 1e-9
+ANGLE_MARGIN = 1e-6
+
+
+@dataclass(frozen=True)
+class LightBuffer:
+    """For each cube-map cell around a light, the primitives a ray through it may meet.
+
+    Attributes
+    ----------
+    position : (3,) float
+        The light.
+    start : (C + 1,) intp
+        Cell ``c`` lists ``prim[start[c]:start[c + 1]]``; ``C = 6 * size**2``.
+        A cell with more than ``LONG_LIST`` lists none here: it is *long*.
+    prim : (M,) intp
+        Local primitive indices, cell after cell.
+    near : (M,) float
+        For each listed primitive, a distance from the light before which a ray
+        cannot meet it (``-inf`` for one that holds the light).
+    long : (C,) bool
+        The long cells, whose rays the caller traces otherwise.
+    size : int
+        Cells along a face's side.
+    """
+
+    position: NDArray
+    start: NDArray
+    prim: NDArray
+    near: NDArray
+    long: NDArray
+    size: int
+
+    @classmethod
+    def build(
+        cls, position: NDArray, center: NDArray, radius: NDArray, *, size: int = CELLS
+    ) -> LightBuffer | None:
+        """The light buffer of primitives inside bounding spheres, or None if too full.
+
+        Parameters
+        ----------
+        position : (3,) float
+            The light.
+        center : (3, P) float
+            Bounding-sphere centres of the primitives.
+        radius : (P,) float
+            Their radii.
+        size : int
+            Cells along a face's side (at most 64).
+
+        Returns
+        -------
+        LightBuffer or None
+            None when the lists would hold more than ``MAX_MEAN_LIST`` primitives
+            per cell on average.
+        """
+        dtype = center.dtype
+        position = np.asarray(position, dtype=dtype).reshape(3)
+        offset = center - position[:, None]
+        distance = np.sqrt(np.sum(offset * offset, axis=0))
+        scale = max(float(np.abs(center).max(initial=0.0) + radius.max(initial=0.0)), 1.0)
+        reach = radius * (1 + GROW) + GROW * scale
+        holds = distance <= reach
+        # The cone of directions that meet the grown sphere: its axis and half-angle.
+        axis = offset / np.where(holds, 1.0, distance)
+        half = np.arcsin(np.minimum(1.0, reach / np.where(holds, 1.0, distance)))
+        half = np.where(holds, np.pi, np.minimum(half + ANGLE_MARGIN, np.pi))
+        # Each direction component within the cone lies between these.
+        angle = np.arccos(np.clip(axis, -1.0, 1.0))
+        d_lo = np.cos(np.minimum(angle + half, np.pi)) - ANGLE_MARGIN
+        d_hi = np.cos(np.maximum(angle - half, 0.0)) + ANGLE_MARGIN
+
+        rectangles = [
+            _face_rectangles(d_lo, d_hi, face, negative, size)
+            for face in range(3)
+            for negative in (False, True)
+        ]
+        areas = sum(int(r[1].sum()) for r in rectangles)
+        if areas > MAX_MEAN_LIST * 6 * size * size:
+            return None
+        cells, prims = [], []
+        for number, (which, area, col0, width, row0) in enumerate(rectangles):
+            k = np.repeat(np.arange(len(which)), area)
+            q = np.arange(int(area.sum())) - np.repeat(np.cumsum(area) - area, area)
+            cells.append((number * size + row0[k] + q // width[k]) * size + col0[k] + q % width[k])
+            prims.append(which[k])
+        cell, prim = np.concatenate(cells), np.concatenate(prims)
+        order = np.argsort(cell, kind="stable")
+        cell, prim = cell[order], prim[order]
+        count = np.bincount(cell, minlength=6 * size * size)
+        long = count > LONG_LIST
+        kept = ~long[cell]
+        start = np.concatenate([[0], np.cumsum(np.where(long, 0, count))])
+        near = np.where(holds, -np.inf, (distance - reach) * (1 - GROW))
+        return cls(
+            position=position,
+            start=start,
+            prim=prim[kept],
+            near=near[prim[kept]],
+            long=long,
+            size=size,
+        )
+
+    def candidates(self, directions: NDArray, t_max: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """The (ray, primitive) pairs to test for rays leaving the light.
+
+        Parameters
+        ----------
+        directions : (3, N) float
+            Unit directions of rays from ``position``.
+        t_max : (N,) float
+            Where each ray's segment ends.
+
+        Returns
+        -------
+        ray, prim : (M,) intp
+            Every pair whose primitive is listed in the ray's cell and begins
+            before its segment ends.
+        rest : (R,) intp
+            The rays in long cells, for which no pairs are given.
+        """
+        cell = cube_cell(directions, self.size).astype(np.intp)
+        first = self.start.take(cell)
+        count = self.start.take(cell + 1) - first
+        ray = np.repeat(np.arange(len(cell)), count)
+        entry = np.arange(len(ray)) + np.repeat(first - (np.cumsum(count) - count), count)
+        keep = self.near.take(entry) < t_max.take(ray)
+        return ray[keep], self.prim.take(entry[keep]), np.flatnonzero(self.long.take(cell))
+
+
+def _face_rectangles(d_lo, d_hi, face, negative, size):
+    """The rectangle of cells of one cube face that each primitive's cone may cover.
+
+    On face ``face`` (its sign: ``negative``) the major component ``m = |d_face|``
+    is at least ``1/sqrt(3)`` and at least the other two's sizes; ``u, v`` are
+    those others divided by ``m``, bounded here by interval division.
+
+    Returns
+    -------
+    which, area, col0, width, row0 : (R,) intp
+        The primitives whose cone reaches the face, their rectangles' areas,
+        first columns, widths, and first rows.
+    """
+    if negative:
+        m_lo, m_hi = -d_hi[face], -d_lo[face]
+    else:
+        m_lo, m_hi = d_lo[face], d_hi[face]
+    floor = 1 / np.sqrt(3.0) - ANGLE_MARGIN
+    which = np.flatnonzero(m_hi >= floor)
+    m_lo, m_hi = np.maximum(m_lo[which], floor), m_hi[which]
+    bounds = []
+    for component in CUBE_UV[face]:
+        lo, hi = d_lo[component, which], d_hi[component, which]
+        c_lo = np.clip(np.minimum(lo / m_lo, lo / m_hi), -1.0, 1.0)
+        c_hi = np.clip(np.maximum(hi / m_lo, hi / m_hi), -1.0, 1.0)
+        first = np.clip(np.floor((c_lo + 1) * (size / 2)).astype(np.intp) - 1, 0, size - 1)
+        last = np.clip(np.floor((c_hi + 1) * (size / 2)).astype(np.intp) + 1, 0, size - 1)
+        bounds.append((first, last - first + 1))
+    (col0, width), (row0, height) = bounds
+    return which, width * height, col0, width, row0

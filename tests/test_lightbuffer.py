@@ -1,0 +1,129 @@
+"""The light buffer lists every primitive a ray from the light may meet (lightbuffer.py).
+
+Its lists may hold extra primitives, never lose one: for every (ray, primitive) pair
+the sphere test reports a hit on, the pair is a candidate or the ray is in a long cell
+(left to the tree). Checked with lights far, near, on and inside spheres, with
+directions along cube-face edges and corners, and in float32; and the shadow queries
+that use the buffer answer exactly what brute force answers, for spheres, ellipsoids
+and triangles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_intersect_bvh import make_world, normalize, random_scene
+
+from raytracer.intersect import Geometry
+from raytracer.lightbuffer import LONG_LIST, LightBuffer
+from raytracer.shapes import spheres
+from raytracer.vecmath import cube_cell
+from raytracer.world import TriangleSet
+
+CASES = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def edge_directions(rng, n):
+    """Directions on cube-face edges and corners (|x| = |y|, |x| = |y| = |z|), and axes."""
+    d = rng.choice([-1.0, 1.0], (3, n)) * rng.choice([0.0, 1.0], (3, n))
+    d[rng.integers(0, 3, n), np.arange(n)] = rng.choice([-1.0, 1.0], n)
+    d = d + rng.normal(size=(3, n)) * rng.choice([0.0, 1e-12, 1e-3], n)
+    return normalize(d)
+
+
+@CASES
+@given(
+    count=st.integers(1, 120),
+    light=st.sampled_from(["far", "near", "inside", "surface"]),
+    dtype=st.sampled_from([np.float64, np.float32]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_every_hit_is_a_candidate_or_left_to_the_tree(count, light, dtype, seed):
+    rng = np.random.default_rng(seed)
+    center = rng.normal(size=(3, count)) * 10.0 ** rng.uniform(0, 2)
+    radius = 10.0 ** rng.uniform(-1.5, 0.5, count)
+    pick = rng.integers(count)
+    position = {
+        "far": rng.normal(size=3) * 1e3,
+        "near": center[:, pick] + radius[pick] * 1.001 * normalize(rng.normal(size=(3, 1)))[:, 0],
+        "inside": center[:, pick] + 0.5 * radius[pick] * normalize(rng.normal(size=(3, 1)))[:, 0],
+        "surface": center[:, pick] + radius[pick] * normalize(rng.normal(size=(3, 1)))[:, 0],
+    }[light]
+    center, radius, position = center.astype(dtype), radius.astype(dtype), position.astype(dtype)
+    buffer = LightBuffer.build(position, center, radius, size=int(rng.choice([4, 32, 64])))
+    if buffer is None:  # too full to build: the tree does it all
+        return
+    n = 1500
+    aimed = normalize(center[:, rng.integers(count, size=n)] - position[:, None])
+    d = np.where(rng.random(n) < 0.5, aimed, edge_directions(rng, n)).astype(dtype)
+    t_max = (10.0 ** rng.uniform(-2, 3, n)).astype(dtype)
+    origin = position[:, None]
+    with np.errstate(all="raise"):
+        ray, prim, rest = buffer.candidates(d, t_max)
+        t = spheres.intersect(center[:, :, None], radius[:, None], origin, d, dtype(0), t_max)
+    listed = np.zeros((count, n), dtype=bool)
+    listed[prim, ray] = True
+    listed[:, rest] = True
+    lost = np.isfinite(t) & ~listed
+    assert not lost.any(), f"{lost.sum()} hits not listed, e.g. (prim, ray) {np.argwhere(lost)[0]}"
+
+
+def test_long_cells_list_nothing_and_send_their_rays_on():
+    # A cloud of 60 small spheres straight ahead of the light along +z.
+    rng = np.random.default_rng(3)
+    center = np.vstack([rng.normal(size=(2, 60)) * 0.05, 20 + rng.uniform(0, 5, (1, 60))])
+    buffer = LightBuffer.build(np.zeros(3), center, np.full(60, 0.3))
+    d = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])
+    ray, _, rest = buffer.candidates(d, np.full(2, np.inf))
+    assert rest.tolist() == [0] and ray.size == 0
+    counts = np.diff(buffer.start)
+    assert buffer.long[cube_cell(d[:, :1], buffer.size)[0]]
+    assert counts.max() <= LONG_LIST and counts[buffer.long].sum() == 0
+
+
+@CASES
+@given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
+def test_point_light_shadows_equal_brute_force(count, seed):
+    """Spheres and ellipsoids, light in the middle of them: ``occluded`` with buffers
+    equals brute force, own primitive excluded as the integrator does."""
+    rng = np.random.default_rng(seed)
+    world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
+    light = rng.normal(size=(3, 1))
+    d = normalize(rng.normal(size=(3, 2000)))
+    brute = Geometry(world, accelerate=False)
+    hits = brute.closest(light, d)
+    # Segments short of the nearest hit, and past it (some blocked by what is behind).
+    t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, d.shape[1])
+    tree = Geometry(world, accelerate=True)
+    for exclude in (hits.prim, None):
+        got = tree.occluded(light, d, 0.0, t_max, exclude=exclude)
+        want = brute.occluded(light, d, 0.0, t_max, exclude=exclude)
+        assert np.array_equal(got, want)
+    # Past the nearest hit, with nothing excluded: blocked by that very primitive.
+    assert got[hits.t < t_max].all()
+    assert any(buffer is not None for buffer in tree._buffers.values())
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_point_light_shadows_of_triangles_equal_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    corners = rng.normal(size=(300, 1, 3)) * 3 + rng.normal(size=(300, 3, 3)) * 0.4
+    world = make_world(np.zeros((0, 3, 4)))
+    world = type(world)(
+        spheres=world.spheres,
+        triangles=TriangleSet(corners, np.zeros(300, dtype=np.intp)),
+        materials=world.materials,
+        lights=world.lights,
+        camera=world.camera,
+    )
+    light = rng.normal(size=(3, 1))
+    d = normalize(rng.normal(size=(3, 3000)))
+    brute = Geometry(world, accelerate=False)
+    hits = brute.closest(light, d)
+    t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, d.shape[1])
+    tree = Geometry(world, accelerate=True)
+    got = tree.occluded(light, d, 0.0, t_max, exclude=hits.prim)
+    want = brute.occluded(light, d, 0.0, t_max, exclude=hits.prim)
+    assert np.array_equal(got, want) and got.any() and not got.all()
