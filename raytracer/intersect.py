@@ -222,25 +222,6 @@ class Geometry:
             self._light_buffer(number, origins) if origins.shape[1] == 1 else None
             for number in range(len(self.parts))
         ]
-        traversed = [
-            part.bvh is not None and (buffer is None or buffer.long.any())
-            for part, buffer in zip(self.parts, buffers, strict=True)
-        ]
-        if origins.shape[1] == 1 and n >= SORT_MIN and any(traversed):
-            # Otherwise, sorted by direction, neighbours in the batch form narrow
-            # packets that the tree traverses together, whatever order the hits
-            # they go to came in.
-            order = accel.direction_order(directions)
-            blocked = np.empty(n, dtype=bool)
-            blocked[order] = self._occluded(
-                origins,
-                columns(directions, order),
-                t_min[order],
-                t_max[order],
-                None if exclude is None else exclude[order],
-                buffers,
-            )
-            return blocked
         return self._occluded(origins, directions, t_min, t_max, exclude, buffers)
 
     def _occluded(self, origins, directions, t_min, t_max, exclude, buffers) -> NDArray:
@@ -271,16 +252,11 @@ class Geometry:
             if buffer is not None:
                 all_rays, all_prims, rest = buffer.candidates(d, hi)
                 if rest.size:  # rays in long cells: through the tree
-                    d_rest = columns(d, rest)
-                    pairs = accel.traverse(
-                        part.bvh, o, accel.safe_inverse(d_rest), lo[rest], hi[rest]
-                    )
-                    more_rays, more_prims = _expand(part.bvh, rest[pairs.ray], pairs.leaf)
+                    more_rays, more_prims = _traverse(part.bvh, o, d, lo, hi, rest)
                     all_rays = np.concatenate([all_rays, more_rays])
                     all_prims = np.concatenate([all_prims, more_prims])
             else:
-                pairs = accel.traverse(part.bvh, o, accel.safe_inverse(d), lo, hi)
-                all_rays, all_prims = _expand(part.bvh, pairs.ray, pairs.leaf)
+                all_rays, all_prims = _traverse(part.bvh, o, d, lo, hi, np.arange(len(live)))
             if skip is not None:
                 wanted = part.kind.ids[all_prims] != skip[all_rays]
                 all_rays, all_prims = all_rays[wanted], all_prims[wanted]
@@ -472,6 +448,21 @@ def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
     total = accel.box_area(lo.min(axis=0), hi.max(axis=0))
     big = np.flatnonzero(area > total / 16)
     return big if len(big) <= BVH_THRESHOLD else np.zeros(0, dtype=np.intp)
+
+
+def _traverse(bvh, origins, directions, t_min, t_max, rays) -> tuple[NDArray, NDArray]:
+    """The (ray, primitive) tests that some rays of a batch need in a tree, for ``occluded``.
+
+    Rays from one point (shadow rays cast from a point light) are sorted by
+    direction first: neighbours in the batch then form narrow packets that the
+    tree traverses together, whatever order the hits they go to came in.
+    """
+    if origins.shape[1] == 1 and len(rays) >= SORT_MIN:
+        rays = rays[accel.direction_order(columns(directions, rays))]
+    d = columns(directions, rays)
+    o = _take(origins, rays)
+    pairs = accel.traverse(bvh, o, accel.safe_inverse(d), t_min[rays], t_max[rays])
+    return _expand(bvh, rays[pairs.ray], pairs.leaf)
 
 
 def _expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArray]:

@@ -34,8 +34,12 @@ CELLS = 32
 # the rest of the cube stays cheap.
 LONG_LIST = 4
 # Above this many listed primitives per cell on average (a mesh seen from
-# nearby), building the lists is not worth it: no buffer is built.
+# nearby), building the lists is not worth it: no buffer is built. Nor is it
+# when most entries fall in long cells: shadow rays go where the primitives
+# are, so most would go to the tree anyway (a cloud of spheres: 84-99% of the
+# entries of scene3 and the spheres-N benchmarks; 11% in scene5).
 MAX_MEAN_LIST = 8.0
+MAX_LONG_SHARE = 0.5
 # Margins: the bounding spheres grow by this fraction of the scene's size, and
 # the cones by this angle (radians); both far above any rounding here.
 GROW = 1e-9
@@ -92,7 +96,8 @@ class LightBuffer:
         -------
         LightBuffer or None
             None when the lists would hold more than ``MAX_MEAN_LIST`` primitives
-            per cell on average.
+            per cell on average, or more than ``MAX_LONG_SHARE`` of their
+            entries would be in long cells.
         """
         dtype = center.dtype
         position = np.asarray(position, dtype=dtype).reshape(3)
@@ -130,6 +135,8 @@ class LightBuffer:
         count = np.bincount(cell, minlength=6 * size * size)
         long = count > LONG_LIST
         kept = ~long[cell]
+        if kept.size and not kept.mean() >= 1 - MAX_LONG_SHARE:
+            return None
         start = np.concatenate([[0], np.cumsum(np.where(long, 0, count))])
         near = np.where(holds, -np.inf, (distance - reach) * (1 - GROW))
         return cls(

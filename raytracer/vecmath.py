@@ -163,11 +163,17 @@ def cube_cell(directions: NDArray, size: int) -> NDArray:
     """
     if not 0 < size <= 64:
         raise ValueError(f"cube map size {size} is not in 1..64")
-    face = np.argmax(np.abs(directions), axis=0)
-    major = np.take_along_axis(directions, face[None], axis=0)[0]
+    x, y, z = directions
+    size_x, size_y, size_z = np.abs(x), np.abs(y), np.abs(z)
+    # The first largest component, by comparisons: argmax along the first axis
+    # of a (3, N) array ran four times slower here.
+    on_x = (size_x >= size_y) & (size_x >= size_z)
+    on_z = ~on_x & (size_z > size_y)
+    face = np.where(on_x, 0, np.where(on_z, 2, 1))
+    major = np.where(on_x, x, np.where(on_z, z, y))
     major_size = np.maximum(np.abs(major), np.finfo(directions.dtype).tiny)
-    u = np.where(face == 0, directions[1], directions[0]) / major_size
-    v = np.where(face == 2, directions[1], directions[2]) / major_size
+    u = np.where(on_x, y, x) / major_size
+    v = np.where(on_z, y, z) / major_size
     column = np.clip(((u + 1) * (size / 2)).astype(np.intp), 0, size - 1)
     row = np.clip(((v + 1) * (size / 2)).astype(np.intp), 0, size - 1)
     return (((2 * face + (major < 0)) * size + row) * size + column).astype(np.int16)

@@ -71,16 +71,22 @@ def test_every_hit_is_a_candidate_or_left_to_the_tree(count, light, dtype, seed)
 
 
 def test_long_cells_list_nothing_and_send_their_rays_on():
-    # A cloud of 60 small spheres straight ahead of the light along +z.
+    # A cloud of 12 small spheres straight ahead of the light along +z, and 200
+    # spread all around it, each in a cell of its own.
     rng = np.random.default_rng(3)
-    center = np.vstack([rng.normal(size=(2, 60)) * 0.05, 20 + rng.uniform(0, 5, (1, 60))])
-    buffer = LightBuffer.build(np.zeros(3), center, np.full(60, 0.3))
+    cloud = np.vstack([rng.normal(size=(2, 12)) * 0.05, 20 + rng.uniform(0, 5, (1, 12))])
+    around = normalize(rng.normal(size=(3, 200))) * 30
+    around = around[:, around[2] < 20]
+    center = np.hstack([cloud, around])
+    buffer = LightBuffer.build(np.zeros(3), center, np.full(center.shape[1], 0.05))
     d = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])
     ray, _, rest = buffer.candidates(d, np.full(2, np.inf))
-    assert rest.tolist() == [0] and ray.size == 0
+    assert rest.tolist() == [0] and not (ray == 0).any()
     counts = np.diff(buffer.start)
     assert buffer.long[cube_cell(d[:, :1], buffer.size)[0]]
     assert counts.max() <= LONG_LIST and counts[buffer.long].sum() == 0
+    # The cloud alone: most entries would be in long cells, and no buffer is built.
+    assert LightBuffer.build(np.zeros(3), cloud, np.full(12, 0.05)) is None
 
 
 @CASES
@@ -103,7 +109,23 @@ def test_point_light_shadows_equal_brute_force(count, seed):
         assert np.array_equal(got, want)
     # Past the nearest hit, with nothing excluded: blocked by that very primitive.
     assert got[hits.t < t_max].all()
-    assert any(buffer is not None for buffer in tree._buffers.values())
+
+
+def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
+    """scene5's arrangement: the buffer is built, used, and agrees with brute force."""
+    turn = np.arange(40) * (2 * np.pi / 10)
+    centres = np.stack([6 * np.sin(turn), 6 * np.cos(turn), -100 + 2 * np.arange(40)], axis=1)
+    world = make_world(
+        np.concatenate([np.tile(1.5 * np.eye(3), (40, 1, 1)), centres[:, :, None]], 2)
+    )
+    light = np.array([[2.0], [2.0], [-45.0]])
+    tree, brute = Geometry(world, accelerate=True), Geometry(world, accelerate=False)
+    assert tree._light_buffer(0, light) is not None
+    rng = np.random.default_rng(0)
+    d = normalize(rng.normal(size=(3, 4000)))
+    t_max = 10.0 ** rng.uniform(0, 2, 4000)
+    got = tree.occluded(light, d, 0.0, t_max)
+    assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max)) and got.any()
 
 
 @pytest.mark.parametrize("seed", range(3))
