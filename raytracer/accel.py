@@ -344,9 +344,11 @@ class Pairs:
 # a packet whose beam is much wider than the node it has reached goes on as
 # single rays, since its box tests would then admit rays the node's children
 # exclude. Measured over the course scenes, 32 beat 64, and a middle size of 8
-# cost more in bookkeeping than it saved.
+# cost more in bookkeeping than it saved. Since a traversal step tests both
+# children from one gather, a spread of 0.4 beat 0.2 (spheres-1000 -10%, scene5
+# and teapot a few per cent): wider packets split further down are still cheap.
 PACKET_SIZES = (32, 1)
-COHERENT_SPREAD = 0.2
+COHERENT_SPREAD = 0.4
 # A packet is wide once its beam is this many times its node's size (measured: 1
 # split too eagerly for camera rays, 16 too late for shadow rays).
 SPLIT_FACTOR = 4.0
