@@ -216,18 +216,8 @@ class Geometry:
         """
         n = directions.shape[1]
         t_min, t_max = self._segments(t_min, t_max, n)
-        # Rays from one point (shadow rays cast from a point light) look up the
-        # primitives of a tree in the point's light buffer, where it pays.
-        buffers = [
-            self._light_buffer(number, origins) if origins.shape[1] == 1 else None
-            for number in range(len(self.parts))
-        ]
-        return self._occluded(origins, directions, t_min, t_max, exclude, buffers)
-
-    def _occluded(self, origins, directions, t_min, t_max, exclude, buffers) -> NDArray:
-        n = directions.shape[1]
         blocked = np.zeros(n, dtype=bool)
-        for part, buffer in zip(self.parts, buffers, strict=True):
+        for number, part in enumerate(self.parts):
             # Rays already blocked by an earlier kind need no further tests.
             live = np.flatnonzero(~blocked)
             if not live.size:
@@ -249,6 +239,9 @@ class Geometry:
                             hit &= dense.ids[:, None] != skip[rays]
                         blocked[live[rays][hit.any(axis=0)]] = True
                 continue
+            # Rays from one point (shadow rays cast from a point light) look up
+            # the primitives in the point's light buffer, where there is one.
+            buffer = self._light_buffer(number, origins) if origins.shape[1] == 1 else None
             if buffer is not None:
                 all_rays, all_prims, rest = buffer.candidates(d, hi)
                 if rest.size:  # rays in long cells: through the tree
@@ -271,8 +264,8 @@ class Geometry:
     def _light_buffer(self, number: int, origin: NDArray) -> LightBuffer | None:
         """The light buffer of part ``number`` around a ``(3, 1)`` origin (cached), if any.
 
-        Only parts with a tree get one, and only if its lists stay short
-        (:data:`raytracer.lightbuffer.MAX_MEAN_LIST`); None otherwise.
+        Only parts with a tree get one, and only where it pays
+        (:meth:`raytracer.lightbuffer.LightBuffer.build`); None otherwise.
         """
         part = self.parts[number]
         if part.bvh is None:
