@@ -169,8 +169,8 @@ class Geometry:
                     t = part.kind.intersect_all(
                         _take(origins, rays), columns(directions, rays), t_min[rays], t_max[rays]
                     )
-                    j = np.argmin(t, axis=0)  # the first of equal distances: the lowest id
-                    best.merge(rays, np.take_along_axis(t, j[None], axis=0)[0], part.kind.ids[j])
+                    t_near, j = _first_minimum(t)
+                    best.merge(rays, t_near, part.kind.ids[j])
                 continue
             if inverse is None:
                 inverse = accel.safe_inverse(directions)
@@ -426,6 +426,29 @@ def _wall_spheres(world: World, kinds: list) -> NDArray:
             candidate = np.isin(kind.ids, ids[big])
             walls.append(kind.ids[candidate & (kind.radius > WALL_RATIO * size)])
     return np.concatenate(walls) if walls else np.zeros(0, dtype=np.intp)
+
+
+def _first_minimum(t: NDArray) -> tuple[NDArray, NDArray]:
+    """Each column's smallest value and the first row that has it: ``(K, N) -> (N,), (N,)``.
+
+    What ``argmin`` along the first axis gives (the first of equal values: the
+    lowest id), row by row: for the few rows of a dense test, a quarter of
+    ``argmin``'s time on a (K, N) array here, where it walks each column with a
+    stride.
+
+    Examples
+    --------
+    >>> t, j = _first_minimum(np.array([[3.0, 1.0, 2.0], [1.0, 1.0, np.inf]]))
+    >>> t.tolist(), j.tolist()
+    ([1.0, 1.0, 2.0], [1, 0, 0])
+    """
+    nearest = t[0].copy()
+    row = np.zeros(t.shape[1], dtype=np.intp)
+    for k in range(1, len(t)):
+        nearer = t[k] < nearest
+        np.copyto(nearest, t[k], where=nearer)
+        row[nearer] = k
+    return nearest, row
 
 
 def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
