@@ -165,7 +165,7 @@ class Geometry:
         inverse = None
         for part in self.parts:
             if part.bvh is None:
-                for rays in _chunks(n, len(part.kind.ids)):
+                for rays in _chunks(n, len(part.kind.ids), part.kind):
                     t = part.kind.intersect_all(
                         _take(origins, rays), columns(directions, rays), t_min[rays], t_max[rays]
                     )
@@ -230,7 +230,7 @@ class Geometry:
                     blocked[live[self._walls_between(part, o, d, lo, hi, skip)]] = True
                 dense = part.kind if part.walls is None else part.rest
                 if dense is not None:
-                    for rays in _chunks(len(live), len(dense.ids)):
+                    for rays in _chunks(len(live), len(dense.ids), dense):
                         t = dense.intersect_all(
                             _take(o, rays), columns(d, rays), lo[rays], hi[rays]
                         )
@@ -253,7 +253,7 @@ class Geometry:
             if skip is not None:
                 wanted = part.kind.ids[all_prims] != skip[all_rays]
                 all_rays, all_prims = all_rays[wanted], all_prims[wanted]
-            for tests in _chunks(len(all_rays)):
+            for tests in _chunks(len(all_rays), 1, part.kind):
                 ray, prim = all_rays[tests], all_prims[tests]
                 t = part.kind.intersect_pairs(
                     prim, _take(o, ray), columns(d, ray), lo[ray], hi[ray]
@@ -342,7 +342,7 @@ class Geometry:
         kind = part.walls
         n = directions.shape[1]
         blocked = np.zeros(n, dtype=bool)
-        for rays in _chunks(n, len(kind.ids)):
+        for rays in _chunks(n, len(kind.ids), kind):
             o, d = _take(origins, rays), columns(directions, rays)
             may = part.planes.entry(o, d) < t_max[rays]
             if skip is not None:
@@ -366,7 +366,7 @@ class Geometry:
             return
         ray, prim = _expand(part.bvh, ray, leaf)
         t = np.empty(len(ray), dtype=best.t.dtype)
-        for tests in _chunks(len(ray)):
+        for tests in _chunks(len(ray), 1, part.kind):
             r = ray[tests]
             t[tests] = part.kind.intersect_pairs(
                 prim[tests], _take(origins, r), columns(directions, r), t_min[r], t_max[r]
@@ -488,9 +488,14 @@ def _expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArr
     return np.broadcast_to(ray[:, None], prims.shape)[real], prims[real]
 
 
-def _chunks(n: int, per_item: int = 1):
-    """Consecutive slices of ``range(n)`` of about ``CHUNK_ELEMENTS / per_item`` items."""
-    step = max(1, CHUNK_ELEMENTS // max(per_item, 1))
+def _chunks(n: int, per_item: int = 1, kind=None):
+    """Consecutive slices of ``range(n)`` of about ``CHUNK_ELEMENTS / per_item`` items.
+
+    A primitive kind whose test keeps more temporaries alive asks for smaller
+    chunks with a ``chunk_elements`` of its own.
+    """
+    elements = getattr(kind, "chunk_elements", CHUNK_ELEMENTS)
+    step = max(1, elements // max(per_item, 1))
     if n <= step:
         yield slice(0, n)
         return

@@ -21,6 +21,7 @@ and take the fast world-space path; the others are ellipsoids.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,6 +98,10 @@ class Ellipsoids:
     world_cm: NDArray  # (3, 4, P) world_from_object
     object_cm: NDArray  # (3, 4, P) object_from_world
     material: NDArray
+    # Tests run on chunks of this many (primitive, ray) elements: the object-space
+    # ray's six rows and the quadric's terms fill the L2 cache at twice this
+    # (measured: spheres-5 2-3% faster than at the round spheres' 32k).
+    chunk_elements: ClassVar[int] = 1 << 14
 
     @classmethod
     def of(cls, ids, world_from_object, object_from_world, material) -> Ellipsoids:
