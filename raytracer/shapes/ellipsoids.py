@@ -154,9 +154,10 @@ def surface(
     abs_p_obj = np.abs(p_obj)
     # World-space error of the point, per component: sum_j |W_ij| |p_j| with the
     # point's own gamma_5, plus gamma_3 of the whole affine map's terms.
-    abs_world = np.abs(world_from_object)
+    abs_world = np.abs(world_from_object[..., :3])
     world_error = (g3 + (1 + g3) * g5) * vecmath.transform_vectors(abs_world, abs_p_obj)
-    world_error += g3 * vecmath.transform_points(abs_world, np.zeros_like(abs_p_obj))
+    # gamma_3 |W_i3|: the translation's own terms.
+    world_error += g3 * np.abs(np.moveaxis(world_from_object[..., 3], -1, 0))
     along_normal = vecmath.dot(np.abs(normal), world_error)
     # Object-space rounding when the spawned origin is mapped back, radially.
     back_error = g3 * vecmath.transform_points(np.abs(object_from_world), np.abs(point))
