@@ -195,8 +195,8 @@ def _render(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     scene = load_scene(args.scene, time=args.time)
     world = flatten(scene, smooth=args.smooth)
-    if fmt != "NPY" and args.workers > 1:
-        # Worker processes render; meanwhile this one loads the image writer
+    if fmt == "JPEG" and args.workers > 1:
+        # Worker processes render; meanwhile this one loads the JPEG writer
         # (imageio and its Pillow plugin: 60 ms that would otherwise come after).
         threading.Thread(target=prepare_writer, args=(args.output,), daemon=True).start()
     result = render_full(

@@ -9,8 +9,10 @@ and never clobbers an existing one.
 from __future__ import annotations
 
 import os
+import struct
 import tempfile
 import warnings
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -75,19 +77,64 @@ def write_image(path: str | Path, image: NDArray) -> None:
         with os.fdopen(fd, "wb") as f:
             if fmt == "NPY":
                 np.save(f, _as_float32(image))
+            elif fmt == "PNG":
+                f.write(png_bytes(to_8bit(image)))
+            elif fmt == "PPM":
+                rgb = to_8bit(image)
+                f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
             else:
-                import imageio.v3 as iio  # only when writing 8-bit files
+                import imageio.v3 as iio  # only for JPEG, which needs an encoder
 
-                options = {}
-                if fmt == "PNG":
-                    # zlib level 1: renders compress about as well as at the default
-                    # 6 (0.1% larger here) in half the time.
-                    options["compress_level"] = 1
-                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower(), **options)
+                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def png_bytes(rgb: NDArray) -> bytes:
+    """An 8-bit RGB PNG file (ISO/IEC 15948): signature, header, one data chunk, end.
+
+    Every scanline uses the *Up* filter (each byte minus the one above it), which
+    suits renders' smooth gradients, and zlib at level 1. Written here rather
+    than through imageio: importing imageio and Pillow takes 40-60 ms, a tenth
+    of a small render's whole run, and this is a few lines of the standard
+    library (measured on a 512x512 render: 8 ms and 259 kB, against Pillow's
+    39 ms and 262 kB at level 1).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8
+
+    Returns
+    -------
+    bytes
+
+    Examples
+    --------
+    >>> png_bytes(np.zeros((1, 1, 3), np.uint8))[1:4]
+    b'PNG'
+    """
+    height, width, _ = rgb.shape
+    flat = rgb.reshape(height, 3 * width)
+    rows = np.empty((height, 1 + 3 * width), dtype=np.uint8)
+    rows[:, 0] = 2  # filter type Up; the row above the first counts as zeros
+    rows[:1, 1:] = flat[:1]
+    np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # modulo 256, as PNG wants
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(kind + data)
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # 8-bit RGB
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", header),
+            chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
+            chunk(b"IEND", b""),
+        ]
+    )
 
 
 def _as_float32(image: NDArray) -> NDArray:
