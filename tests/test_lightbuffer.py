@@ -10,6 +10,8 @@ and triangles.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -89,26 +91,41 @@ def test_long_cells_list_nothing_and_send_their_rays_on():
     assert LightBuffer.build(np.zeros(3), cloud, np.full(12, 0.05)) is None
 
 
-@CASES
-@given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
-def test_point_light_shadows_equal_brute_force(count, seed):
-    """Spheres and ellipsoids, light in the middle of them: ``occluded`` with buffers
-    equals brute force, own primitive excluded as the integrator does."""
-    rng = np.random.default_rng(seed)
-    world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
+def assert_point_light_shadows_match(world, rng, n):
+    """Shadow rays from a random light, the integrator's way (own primitive excluded)
+    and without exclusion: with light buffers (and trees) as by brute force."""
     light = rng.normal(size=(3, 1))
-    d = normalize(rng.normal(size=(3, 2000)))
+    d = normalize(rng.normal(size=(3, n)))
     brute = Geometry(world, accelerate=False)
     hits = brute.closest(light, d)
     # Segments short of the nearest hit, and past it (some blocked by what is behind).
-    t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, d.shape[1])
+    t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, n)
     tree = Geometry(world, accelerate=True)
     for exclude in (hits.prim, None):
         got = tree.occluded(light, d, 0.0, t_max, exclude=exclude)
-        want = brute.occluded(light, d, 0.0, t_max, exclude=exclude)
-        assert np.array_equal(got, want)
+        assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max, exclude=exclude))
     # Past the nearest hit, with nothing excluded: blocked by that very primitive.
     assert got[hits.t < t_max].all()
+
+
+@CASES
+@given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
+def test_point_light_shadows_equal_brute_force(count, seed):
+    """Spheres and ellipsoids, the light in the middle of them."""
+    rng = np.random.default_rng(seed)
+    world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
+    assert_point_light_shadows_match(world, rng, 2000)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_point_light_shadows_of_triangles_equal_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    corners = rng.normal(size=(300, 1, 3)) * 3 + rng.normal(size=(300, 3, 3)) * 0.4
+    world = replace(
+        make_world(np.zeros((0, 3, 4))),
+        triangles=TriangleSet(corners, np.zeros(300, dtype=np.intp)),
+    )
+    assert_point_light_shadows_match(world, rng, 3000)
 
 
 def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
@@ -126,26 +143,3 @@ def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
     t_max = 10.0 ** rng.uniform(0, 2, 4000)
     got = tree.occluded(light, d, 0.0, t_max)
     assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max)) and got.any()
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_point_light_shadows_of_triangles_equal_brute_force(seed):
-    rng = np.random.default_rng(seed)
-    corners = rng.normal(size=(300, 1, 3)) * 3 + rng.normal(size=(300, 3, 3)) * 0.4
-    world = make_world(np.zeros((0, 3, 4)))
-    world = type(world)(
-        spheres=world.spheres,
-        triangles=TriangleSet(corners, np.zeros(300, dtype=np.intp)),
-        materials=world.materials,
-        lights=world.lights,
-        camera=world.camera,
-    )
-    light = rng.normal(size=(3, 1))
-    d = normalize(rng.normal(size=(3, 3000)))
-    brute = Geometry(world, accelerate=False)
-    hits = brute.closest(light, d)
-    t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, d.shape[1])
-    tree = Geometry(world, accelerate=True)
-    got = tree.occluded(light, d, 0.0, t_max, exclude=hits.prim)
-    want = brute.occluded(light, d, 0.0, t_max, exclude=hits.prim)
-    assert np.array_equal(got, want) and got.any() and not got.all()
