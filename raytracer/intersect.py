@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from raytracer import accel, vecmath
 from raytracer.cull import TangentPlanes
-from raytracer.lightbuffer import LightBuffer
+from raytracer.lightbuffer import LightBuffer, ParallelBuffer
 from raytracer.shapes import RoundSpheres, Surface, kinds_of
 from raytracer.vecmath import columns
 from raytracer.world import World
@@ -216,6 +216,9 @@ class Geometry:
         """
         n = directions.shape[1]
         t_min, t_max = self._segments(t_min, t_max, n)
+        # One direction for every ray (a directional light's shadow rays, given
+        # as a broadcast column) is seen here, before compaction copies it.
+        along = directions[:, 0] if n and directions.strides[1] == 0 else None
         blocked = np.zeros(n, dtype=bool)
         for number, part in enumerate(self.parts):
             # Rays already blocked by an earlier kind need no further tests.
@@ -242,8 +245,14 @@ class Geometry:
             # Rays from one point (shadow rays cast from a point light) look up
             # the primitives in the point's light buffer, where there is one.
             buffer = self._light_buffer(number, origins) if origins.shape[1] == 1 else None
-            if buffer is not None:
-                all_rays, all_prims, rest = buffer.candidates(d, hi)
+            parallel = None
+            if along is not None and origins.shape[1] > 1:
+                parallel = self._parallel_buffer(number, along)
+            if buffer is not None or parallel is not None:
+                if buffer is not None:
+                    all_rays, all_prims, rest = buffer.candidates(d, hi)
+                else:
+                    all_rays, all_prims, rest = parallel.candidates(o, lo, hi)
                 if rest.size:  # rays in long cells: through the tree
                     more_rays, more_prims = _traverse(part.bvh, o, d, lo, hi, rest)
                     all_rays = np.concatenate([all_rays, more_rays])
@@ -261,6 +270,18 @@ class Geometry:
                 blocked[live[ray[np.isfinite(t)]]] = True
         return blocked
 
+    def _parallel_buffer(self, number: int, direction: NDArray) -> ParallelBuffer | None:
+        """The :class:`ParallelBuffer` of part ``number`` along a direction (cached), if any."""
+        part = self.parts[number]
+        if part.bvh is None:
+            return None
+        key = ("along", number, direction.tobytes())
+        if key not in self._buffers:
+            if len(self._buffers) >= MAX_BUFFERS:
+                self._buffers.clear()
+            self._buffers[key] = ParallelBuffer.build(direction, *_bounding_spheres(part.kind))
+        return self._buffers[key]
+
     def _light_buffer(self, number: int, origin: NDArray) -> LightBuffer | None:
         """The light buffer of part ``number`` around a ``(3, 1)`` origin (cached), if any.
 
@@ -274,13 +295,7 @@ class Geometry:
         if key not in self._buffers:
             if len(self._buffers) >= MAX_BUFFERS:
                 self._buffers.clear()
-            kind = part.kind
-            if isinstance(kind, RoundSpheres):
-                center, radius = kind.center, kind.radius
-            else:
-                lo, hi = kind.bounds()
-                center, radius = (0.5 * (lo + hi)).T, 0.5 * np.linalg.norm(hi - lo, axis=1)
-            self._buffers[key] = LightBuffer.build(origin[:, 0], center, radius)
+            self._buffers[key] = LightBuffer.build(origin[:, 0], *_bounding_spheres(part.kind))
         return self._buffers[key]
 
     def surface(self, origins: NDArray, directions: NDArray, hits: Hits) -> Surface:
@@ -464,6 +479,17 @@ def _big_primitives(lo: NDArray, hi: NDArray) -> NDArray:
     total = accel.box_area(lo.min(axis=0), hi.max(axis=0))
     big = np.flatnonzero(area > total / 16)
     return big if len(big) <= BVH_THRESHOLD else np.zeros(0, dtype=np.intp)
+
+
+def _bounding_spheres(kind) -> tuple[NDArray, NDArray]:
+    """``(3, P)`` centres and ``(P,)`` radii of spheres around a kind's primitives.
+
+    Round spheres are their own; the others get the spheres round their boxes.
+    """
+    if isinstance(kind, RoundSpheres):
+        return kind.center, kind.radius
+    lo, hi = kind.bounds()
+    return (0.5 * (lo + hi)).T, 0.5 * np.linalg.norm(hi - lo, axis=1)
 
 
 def _traverse(bvh, origins, directions, t_min, t_max, rays) -> tuple[NDArray, NDArray]:

@@ -1,4 +1,4 @@
-"""Shadow rays cast from a point light, without a tree: a light buffer.
+"""Shadow rays without a tree: light buffers, for point and directional lights.
 
 Haines and Greenberg's light buffer ("The light buffer: a shadow-testing
 accelerator", IEEE CG&A, 1986): a cube of ``6 x CELLS x CELLS`` cells of
@@ -9,6 +9,11 @@ looks up its cell and tests only the listed primitives that begin before its
 segment ends: no traversal, no sort. In ``scene5``, where the light hangs inside
 the helix, that is under one test per ray, against about three box tests of a
 BVH traversal.
+
+A directional light's shadow rays share a direction instead of an origin, and
+:class:`ParallelBuffer` does the same in a plane across that direction: a grid
+of cells, each listing the primitives whose bounding sphere, seen along the
+direction, may cover it, with the depths along it where each begins and ends.
 
 A primitive is listed in every cell its bounding sphere's cone of directions,
 seen from the light, may overlap. The cone is bounded per direction component
@@ -27,6 +32,8 @@ from numpy.typing import NDArray
 from raytracer.vecmath import CUBE_UV, cube_cell
 
 CELLS = 32
+# Cells along a side of a parallel buffer's grid.
+PLANE_CELLS = 128
 # A ray whose cell lists more primitives than this is left to the BVH: a pair
 # test costs about what a traversal's two box tests cost (measured here), and a
 # traversal of these trees takes about three to five. The spheres of a dense
@@ -205,3 +212,146 @@ def _face_rectangles(d_lo, d_hi, face, negative, size):
         bounds.append((first, last - first + 1))
     (col0, width), (row0, height) = bounds
     return which, width * height, col0, width, row0
+
+
+@dataclass(frozen=True)
+class ParallelBuffer:
+    """For rays that share one direction, the primitives each may meet: a grid across it.
+
+    A directional light's shadow rays all travel along one direction ``w``: the
+    light buffer's idea then works in a plane. Seen along ``w``, each bounding
+    sphere is a disc; a grid of ``size x size`` cells over the plane lists, per
+    cell, the primitives whose disc may cover it, each with the depth (along
+    ``w``) at which it begins and ends. A ray tests only the primitives of its
+    origin's cell whose depths overlap its segment's. The discs' rectangles are
+    grown by a cell each way, the spheres and depths by a margin.
+
+    Attributes
+    ----------
+    direction : (3,) float
+        The shared unit direction ``w``.
+    axes : (2, 3) float
+        Unit vectors across it, ``u`` and ``v``.
+    corner : (2,) float
+        The grid's lowest ``(u, v)``; cells are ``1 / per_unit`` wide.
+    per_unit : float
+    start, prim, long, size
+        As in :class:`LightBuffer`, for the grid's ``size * size`` cells.
+    near, far : (M,) float
+        Depth along ``w`` where each listed primitive begins and ends.
+    """
+
+    direction: NDArray
+    axes: NDArray
+    corner: NDArray
+    per_unit: float
+    start: NDArray
+    prim: NDArray
+    near: NDArray
+    far: NDArray
+    long: NDArray
+    size: int
+
+    @classmethod
+    def build(
+        cls, direction: NDArray, center: NDArray, radius: NDArray, *, size: int = PLANE_CELLS
+    ) -> ParallelBuffer | None:
+        """The buffer of primitives inside bounding spheres, or None where it does not pay.
+
+        Parameters
+        ----------
+        direction : (3,) float
+            The rays' shared unit direction.
+        center : (3, P) float
+        radius : (P,) float
+        size : int
+            Cells along a side of the grid.
+
+        Returns
+        -------
+        ParallelBuffer or None
+            None on the same rules as :meth:`LightBuffer.build`.
+        """
+        dtype = center.dtype
+        w = np.asarray(direction, dtype=np.float64).reshape(3)
+        w = w / np.linalg.norm(w)
+        # Any unit u across w (from the axis w is least along), and v = w x u.
+        u = np.cross(w, np.eye(3)[np.argmin(np.abs(w))])
+        u /= np.linalg.norm(u)
+        axes = np.stack([u, np.cross(w, u)]).astype(dtype)
+        scale = max(float(np.abs(center).max(initial=0.0) + radius.max(initial=0.0)), 1.0)
+        reach = radius * (1 + GROW) + GROW * scale
+        across = axes @ center  # (2, P)
+        depth = w.astype(dtype) @ center
+        corner = (across - reach).min(axis=1)
+        extent = max(float((across + reach).max(axis=1).max() - corner.min()), GROW * scale)
+        # A cell of margin round the grid; the discs' own margin is in ``reach``
+        # (rounding moves a ray's position across by a few ulps, not by a cell).
+        per_unit = (size - 2) / extent
+        corner = corner - 1 / per_unit
+        first = np.floor((across - reach - corner[:, None]) * per_unit).astype(np.intp)
+        last = np.floor((across + reach - corner[:, None]) * per_unit).astype(np.intp)
+        first, last = np.clip(first, 0, size - 1), np.clip(last, 0, size - 1)
+        width, height = last[0] - first[0] + 1, last[1] - first[1] + 1
+        area = width * height
+        if int(area.sum()) > MAX_MEAN_LIST * size * size:
+            return None
+        k = np.repeat(np.arange(len(radius)), area)
+        q = np.arange(int(area.sum())) - np.repeat(np.cumsum(area) - area, area)
+        cell = (first[1][k] + q // width[k]) * size + first[0][k] + q % width[k]
+        order = np.argsort(cell, kind="stable")
+        cell, prim = cell[order], k[order]
+        count = np.bincount(cell, minlength=size * size)
+        long = count > LONG_LIST
+        kept = ~long[cell]
+        if kept.size and not kept.mean() >= 1 - MAX_LONG_SHARE:
+            return None
+        prim = prim[kept]
+        slack = GROW * scale
+        return cls(
+            direction=w.astype(dtype),
+            axes=axes,
+            corner=corner,
+            per_unit=per_unit,
+            start=np.concatenate([[0], np.cumsum(np.where(long, 0, count))]),
+            prim=prim,
+            near=(depth - reach - slack)[prim],
+            far=(depth + reach + slack)[prim],
+            long=long,
+            size=size,
+        )
+
+    def candidates(
+        self, origins: NDArray, t_min: NDArray, t_max: NDArray
+    ) -> tuple[NDArray, NDArray, NDArray]:
+        """The (ray, primitive) pairs to test for rays along ``direction``.
+
+        Parameters
+        ----------
+        origins : (3, N) float
+        t_min, t_max : (N,) float
+            Each ray's segment.
+
+        Returns
+        -------
+        ray, prim : (M,) intp
+            Every pair whose primitive is listed in the cell of the ray's origin
+            and whose depths overlap the segment's.
+        rest : (R,) intp
+            The rays in long cells, for which no pairs are given.
+        """
+        across = (self.axes @ origins - self.corner[:, None]) * self.per_unit
+        column, row = np.floor(across).astype(np.intp)
+        # Outside the grid (which has a cell of margin round every disc): nothing.
+        inside = (column >= 0) & (column < self.size) & (row >= 0) & (row < self.size)
+        cell = np.where(inside, row * self.size + column, 0)
+        first = self.start.take(cell)
+        count = np.where(inside, self.start.take(cell + 1) - first, 0)
+        rest = np.flatnonzero(inside & self.long.take(cell))
+        ray = np.repeat(np.arange(len(cell)), count)
+        entry = np.arange(len(ray)) + np.repeat(first - (np.cumsum(count) - count), count)
+        depth = (self.direction @ origins).take(ray)
+        keep = (self.far.take(entry) > depth + t_min.take(ray)) & (
+            self.near.take(entry) < depth + t_max.take(ray)
+        )
+        return ray[keep], self.prim.take(entry[keep]), rest

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from test_intersect_bvh import make_world, normalize, random_scene
 
 from raytracer.intersect import Geometry
-from raytracer.lightbuffer import LONG_LIST, LightBuffer
+from raytracer.lightbuffer import LONG_LIST, LightBuffer, ParallelBuffer
 from raytracer.shapes import spheres
 from raytracer.vecmath import cube_cell
 from raytracer.world import TriangleSet
@@ -126,6 +126,7 @@ def test_point_light_shadows_of_triangles_equal_brute_force(seed):
         triangles=TriangleSet(corners, np.zeros(300, dtype=np.intp)),
     )
     assert_point_light_shadows_match(world, rng, 3000)
+    assert_directional_shadows_match(world, rng, 3000)
 
 
 def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
@@ -143,3 +144,81 @@ def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
     t_max = 10.0 ** rng.uniform(0, 2, 4000)
     got = tree.occluded(light, d, 0.0, t_max)
     assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max)) and got.any()
+
+
+# --------------------------------------------------------------------------------------
+# Rays along one direction (a directional light's shadow rays)
+
+
+@CASES
+@given(
+    count=st.integers(1, 120),
+    axis_aligned=st.booleans(),
+    dtype=st.sampled_from([np.float64, np.float32]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_every_hit_along_one_direction_is_a_candidate_or_left_to_the_tree(
+    count, axis_aligned, dtype, seed
+):
+    rng = np.random.default_rng(seed)
+    center = rng.normal(size=(3, count)) * 10.0 ** rng.uniform(0, 2)
+    radius = 10.0 ** rng.uniform(-1.5, 0.5, count)
+    w = edge_directions(rng, 1)[:, 0] if axis_aligned else normalize(rng.normal(size=(3, 1)))[:, 0]
+    center, radius, w = center.astype(dtype), radius.astype(dtype), w.astype(dtype)
+    buffer = ParallelBuffer.build(w, center, radius, size=int(rng.choice([8, 128])))
+    if buffer is None:  # does not pay: the tree does it all
+        return
+    n = 1500
+    # Origins on the spheres (shadow rays leave hit points), near them, and anywhere.
+    pick = rng.integers(count, size=n)
+    on = center[:, pick] + radius[pick] * normalize(rng.normal(size=(3, n)))
+    anywhere = rng.normal(size=(3, n)) * np.abs(center).max() * 1.5
+    o = np.where(rng.random(n) < 0.6, on, anywhere).astype(dtype)
+    d = np.broadcast_to(w[:, None], (3, n))
+    t_min = np.where(rng.random(n) < 0.5, 0.0, 1e-6).astype(dtype)
+    t_max = np.where(rng.random(n) < 0.5, np.inf, 10.0 ** rng.uniform(-2, 3, n)).astype(dtype)
+    with np.errstate(all="raise"):
+        ray, prim, rest = buffer.candidates(o, t_min, t_max)
+        t = spheres.intersect(center[:, :, None], radius[:, None], o, d, t_min, t_max)
+    listed = np.zeros((count, n), dtype=bool)
+    listed[prim, ray] = True
+    listed[:, rest] = True
+    lost = np.isfinite(t) & ~listed
+    assert not lost.any(), f"{lost.sum()} hits not listed, e.g. (prim, ray) {np.argwhere(lost)[0]}"
+
+
+def assert_directional_shadows_match(world, rng, n):
+    """Shadow rays from hit points along one direction, given as a broadcast column as
+    the integrator does: with parallel buffers (and trees) as by brute force."""
+    brute = Geometry(world, accelerate=False)
+    eye = rng.normal(size=(3, 1)) * 20
+    view = normalize(rng.normal(size=(3, n)) * 0.3 - eye)
+    hits = brute.closest(eye, view)
+    seen = np.flatnonzero(hits.prim >= 0)
+    o = eye + hits.t[seen] * view[:, seen]
+    o = np.hstack([o, rng.normal(size=(3, n)) * 5])  # and from anywhere
+    d = np.broadcast_to(normalize(rng.normal(size=(3, 1))), o.shape)
+    exclude = np.concatenate([hits.prim[seen], np.full(n, -1)])
+    tree = Geometry(world, accelerate=True)
+    for args in [(o, d, 1e-9, np.inf), (o, d, 0.0, rng.uniform(0.1, 20, o.shape[1]))]:
+        got = tree.occluded(*args, exclude=exclude)
+        assert np.array_equal(got, brute.occluded(*args, exclude=exclude))
+
+
+@CASES
+@given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
+def test_directional_shadows_equal_brute_force(count, seed):
+    rng = np.random.default_rng(seed)
+    world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
+    assert_directional_shadows_match(world, rng, 1500)
+
+
+def test_a_cloud_of_spheres_seen_along_the_light_gets_a_parallel_buffer():
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(-10, 10, (200, 3))
+    world = make_world(
+        np.concatenate([np.tile(0.5 * np.eye(3), (200, 1, 1)), centres[:, :, None]], 2)
+    )
+    tree = Geometry(world, accelerate=True)
+    assert tree._parallel_buffer(0, normalize(np.array([[1.0], [-1.0], [-0.5]]))[:, 0]) is not None
+    assert_directional_shadows_match(world, rng, 3000)
