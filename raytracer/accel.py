@@ -170,9 +170,9 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     leaves = np.flatnonzero(child < 0)
     # As wide as the fullest leaf: padding costs every (ray, leaf) expansion.
     leaf_prims = np.full((len(child), count[leaves].max(initial=1)), -1, dtype=np.intp)
-    slot = _ranges(np.zeros(len(leaves), dtype=np.intp), count[leaves])
+    slot = vecmath.ranges(np.zeros(len(leaves), dtype=np.intp), count[leaves])
     leaf_prims[np.repeat(leaves, count[leaves]), slot] = order[
-        _ranges(start[leaves], count[leaves])
+        vecmath.ranges(start[leaves], count[leaves])
     ]
     box = np.concatenate([tree_lo.T, tree_hi.T])[:, None, :]
     child_box = np.zeros((6, 2, len(child)), dtype=box.dtype)
@@ -402,7 +402,7 @@ def traverse(
     top = bounds[0]
     loose = np.flatnonzero(top.spread > coherent_spread)
     starts = loose * packet_sizes[0]
-    single = _ranges(starts, np.minimum(packet_sizes[0], n - starts))
+    single = vecmath.ranges(starts, np.minimum(packet_sizes[0], n - starts))
     fronts = [np.flatnonzero(top.spread <= coherent_spread)]
     fronts += [np.zeros(0, dtype=np.intp)] * (len(packet_sizes) - 2) + [single]
     # Each front pairs packets with the inner node whose children they test next.
@@ -450,7 +450,7 @@ def traverse(
         # Packets that reached a leaf: one pair per ray, each slab-tested on its own.
         start = ids * size
         lengths = np.minimum(size, n - start)
-        ray = _ranges(start, lengths)
+        ray = vecmath.ranges(start, lengths)
         node = np.repeat(node, lengths)
         enter, hit = rays.slab(box.take(node, axis=2), ray)
         out.append((ray[hit[0]], node[hit[0]], enter[0][hit[0]]))
@@ -508,17 +508,6 @@ def _steps(fronts: list, nodes: list):
 
 def _cat(parts: list) -> NDArray:
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
-
-
-def _ranges(starts: NDArray, lengths: NDArray) -> NDArray:
-    """The concatenation of ``arange(s, s + l)`` for each start and length.
-
-    Examples
-    --------
-    >>> _ranges(np.array([0, 10]), np.array([2, 3])).tolist()
-    [0, 1, 10, 11, 12]
-    """
-    return np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) + np.arange(lengths.sum())
 
 
 class _RayBounds:

@@ -10,16 +10,19 @@ segment ends: no traversal, no sort. In ``scene5``, where the light hangs inside
 the helix, that is under one test per ray, against about three box tests of a
 BVH traversal.
 
+A primitive is listed in every cell its bounding sphere's cone of directions,
+seen from the light, may overlap. The cone is bounded per direction component
+(an interval for each), then per face by interval division, to a rectangle of
+cells, grown by one cell each way against rounding in the lookup.
+
 A directional light's shadow rays share a direction instead of an origin, and
 :class:`ParallelBuffer` does the same in a plane across that direction: a grid
 of cells, each listing the primitives whose bounding sphere, seen along the
 direction, may cover it, with the depths along it where each begins and ends.
 
-A primitive is listed in every cell its bounding sphere's cone of directions,
-seen from the light, may overlap. The cone is bounded per direction component
-(an interval for each), then per face by interval division, to a rectangle of
-cells, grown by one cell each way against rounding in the lookup. Everything
-is conservative, so the same primitive tests decide every shadow as with the BVH.
+Everything is conservative, so the same primitive tests decide every shadow as
+with the BVH; a cell with many entries (a crowd of primitives) lists none, and
+its rays go to the tree.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.vecmath import CUBE_UV, cube_cell
+from raytracer.vecmath import CUBE_UV, cube_cell, ranges
 
 CELLS = 32
 # Cells along a side of a parallel buffer's grid.
@@ -133,27 +136,16 @@ class LightBuffer:
         cells, prims = [], []
         for number, (which, area, col0, width, row0) in enumerate(rectangles):
             k = np.repeat(np.arange(len(which)), area)
-            q = np.arange(int(area.sum())) - np.repeat(np.cumsum(area) - area, area)
+            q = ranges(np.zeros_like(area), area)  # the index within each rectangle
             cells.append((number * size + row0[k] + q // width[k]) * size + col0[k] + q % width[k])
             prims.append(which[k])
         cell, prim = np.concatenate(cells), np.concatenate(prims)
-        order = np.argsort(cell, kind="stable")
-        cell, prim = cell[order], prim[order]
-        count = np.bincount(cell, minlength=6 * size * size)
-        long = count > LONG_LIST
-        kept = ~long[cell]
-        if kept.size and not kept.mean() >= 1 - MAX_LONG_SHARE:
+        lists = _cell_lists(cell, prim, 6 * size * size)
+        if lists is None:
             return None
-        start = np.concatenate([[0], np.cumsum(np.where(long, 0, count))])
+        start, prim, long = lists
         near = np.where(holds, -np.inf, (distance - reach) * (1 - GROW))
-        return cls(
-            position=position,
-            start=start,
-            prim=prim[kept],
-            near=near[prim[kept]],
-            long=long,
-            size=size,
-        )
+        return cls(position=position, start=start, prim=prim, near=near[prim], long=long, size=size)
 
     def candidates(self, directions: NDArray, t_max: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """The (ray, primitive) pairs to test for rays leaving the light.
@@ -176,10 +168,38 @@ class LightBuffer:
         cell = cube_cell(directions, self.size).astype(np.intp)
         first = self.start.take(cell)
         count = self.start.take(cell + 1) - first
-        ray = np.repeat(np.arange(len(cell)), count)
-        entry = np.arange(len(ray)) + np.repeat(first - (np.cumsum(count) - count), count)
+        ray, entry = _lookup(first, cell, count)
         keep = self.near.take(entry) < t_max.take(ray)
         return ray[keep], self.prim.take(entry[keep]), np.flatnonzero(self.long.take(cell))
+
+
+def _cell_lists(cell: NDArray, prim: NDArray, cells: int):
+    """(cell, primitive) entries to per-cell lists, long cells left empty.
+
+    Returns
+    -------
+    start : (cells + 1,) intp
+    prim : (M,) intp
+        The primitives, cell after cell, of the cells that are not long.
+    long : (cells,) bool
+        Cells with more than ``LONG_LIST`` entries.
+
+    None when more than ``MAX_LONG_SHARE`` of the entries are in long cells.
+    """
+    order = np.argsort(cell, kind="stable")
+    cell, prim = cell[order], prim[order]
+    count = np.bincount(cell, minlength=cells)
+    long = count > LONG_LIST
+    kept = ~long[cell]
+    if kept.size and not kept.mean() >= 1 - MAX_LONG_SHARE:
+        return None
+    start = np.concatenate([[0], np.cumsum(np.where(long, 0, count))])
+    return start, prim[kept], long
+
+
+def _lookup(start: NDArray, cell: NDArray, count: NDArray) -> tuple[NDArray, NDArray]:
+    """``(ray, entry)`` for every entry of every ray's cell: ``count`` entries from ``start``."""
+    return np.repeat(np.arange(len(cell)), count), ranges(start, count)
 
 
 def _face_rectangles(d_lo, d_hi, face, negative, size):
@@ -297,23 +317,19 @@ class ParallelBuffer:
         if int(area.sum()) > MAX_MEAN_LIST * size * size:
             return None
         k = np.repeat(np.arange(len(radius)), area)
-        q = np.arange(int(area.sum())) - np.repeat(np.cumsum(area) - area, area)
+        q = ranges(np.zeros_like(area), area)  # the index within each rectangle
         cell = (first[1][k] + q // width[k]) * size + first[0][k] + q % width[k]
-        order = np.argsort(cell, kind="stable")
-        cell, prim = cell[order], k[order]
-        count = np.bincount(cell, minlength=size * size)
-        long = count > LONG_LIST
-        kept = ~long[cell]
-        if kept.size and not kept.mean() >= 1 - MAX_LONG_SHARE:
+        lists = _cell_lists(cell, k, size * size)
+        if lists is None:
             return None
-        prim = prim[kept]
+        start, prim, long = lists
         slack = GROW * scale
         return cls(
             direction=w.astype(dtype),
             axes=axes,
             corner=corner,
             per_unit=per_unit,
-            start=np.concatenate([[0], np.cumsum(np.where(long, 0, count))]),
+            start=start,
             prim=prim,
             near=(depth - reach - slack)[prim],
             far=(depth + reach + slack)[prim],
@@ -348,8 +364,7 @@ class ParallelBuffer:
         first = self.start.take(cell)
         count = np.where(inside, self.start.take(cell + 1) - first, 0)
         rest = np.flatnonzero(inside & self.long.take(cell))
-        ray = np.repeat(np.arange(len(cell)), count)
-        entry = np.arange(len(ray)) + np.repeat(first - (np.cumsum(count) - count), count)
+        ray, entry = _lookup(first, cell, count)
         depth = (self.direction @ origins).take(ray)
         keep = (self.far.take(entry) > depth + t_min.take(ray)) & (
             self.near.take(entry) < depth + t_max.take(ray)

@@ -5,6 +5,10 @@ components of all of them, ``v[1]`` the y and so on: each component is then one
 contiguous array, and the arithmetic below is a handful of whole-array ufunc calls
 (measured 2.5x faster than ``(N, 3)`` with ``einsum`` on this project's machines,
 DESIGN.md). A ``(3, 1)`` array stands for one vector shared by the whole batch.
+
+Also here, because several passes share them: :func:`ranges` (runs of indices,
+for expanding lists of pairs) and :func:`cube_cell` (binning directions on a
+cube map, for sorting rays and for light buffers).
 """
 
 from __future__ import annotations
@@ -129,6 +133,17 @@ def transpose_vectors(m: NDArray, v: NDArray) -> NDArray:
     return np.stack(
         [m[..., 0, i] * v[0] + m[..., 1, i] * v[1] + m[..., 2, i] * v[2] for i in range(3)]
     )
+
+
+def ranges(starts: NDArray, lengths: NDArray) -> NDArray:
+    """The concatenation of ``arange(s, s + l)`` for each start and length.
+
+    Examples
+    --------
+    >>> ranges(np.array([0, 10]), np.array([2, 3])).tolist()
+    [0, 1, 10, 11, 12]
+    """
+    return np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) + np.arange(lengths.sum())
 
 
 # Which two components give a cube-map face's (u, v) coordinates, by the face's
