@@ -110,11 +110,12 @@ def assert_point_light_shadows_match(world, rng, n):
 
 @CASES
 @given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
-def test_point_light_shadows_equal_brute_force(count, seed):
-    """Spheres and ellipsoids, the light in the middle of them."""
+def test_shadows_of_spheres_and_ellipsoids_equal_brute_force(count, seed):
+    """A point light in the middle of them, and a directional light."""
     rng = np.random.default_rng(seed)
     world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
     assert_point_light_shadows_match(world, rng, 2000)
+    assert_directional_shadows_match(world, rng, 1500)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -203,14 +204,6 @@ def assert_directional_shadows_match(world, rng, n):
     for args in [(o, d, 1e-9, np.inf), (o, d, 0.0, rng.uniform(0.1, 20, o.shape[1]))]:
         got = tree.occluded(*args, exclude=exclude)
         assert np.array_equal(got, brute.occluded(*args, exclude=exclude))
-
-
-@CASES
-@given(count=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
-def test_directional_shadows_equal_brute_force(count, seed):
-    rng = np.random.default_rng(seed)
-    world = make_world(random_scene(rng, count, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
-    assert_directional_shadows_match(world, rng, 1500)
 
 
 def test_a_cloud_of_spheres_seen_along_the_light_gets_a_parallel_buffer():
