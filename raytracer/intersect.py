@@ -242,17 +242,15 @@ class Geometry:
                             hit &= dense.ids[:, None] != skip[rays]
                         blocked[live[rays][hit.any(axis=0)]] = True
                 continue
-            # Rays from one point (shadow rays cast from a point light) look up
-            # the primitives in the point's light buffer, where there is one.
-            buffer = self._light_buffer(number, origins) if origins.shape[1] == 1 else None
-            parallel = None
-            if along is not None and origins.shape[1] > 1:
-                parallel = self._parallel_buffer(number, along)
-            if buffer is not None or parallel is not None:
-                if buffer is not None:
-                    all_rays, all_prims, rest = buffer.candidates(d, hi)
-                else:
-                    all_rays, all_prims, rest = parallel.candidates(o, lo, hi)
+            # Rays from one point (shadow rays cast from a point light) or along
+            # one direction (from a directional light) look up their primitives
+            # in a light buffer, where there is one.
+            shared = origins.shape[1] == 1
+            buffer = self._shadow_buffer(
+                number, origin=origins if shared else None, along=None if shared else along
+            )
+            if buffer is not None:
+                all_rays, all_prims, rest = buffer.candidates(o, d, lo, hi)
                 if rest.size:  # rays in long cells: through the tree
                     more_rays, more_prims = _traverse(part.bvh, o, d, lo, hi, rest)
                     all_rays = np.concatenate([all_rays, more_rays])
@@ -270,32 +268,29 @@ class Geometry:
                 blocked[live[ray[np.isfinite(t)]]] = True
         return blocked
 
-    def _parallel_buffer(self, number: int, direction: NDArray) -> ParallelBuffer | None:
-        """The :class:`ParallelBuffer` of part ``number`` along a direction (cached), if any."""
-        part = self.parts[number]
-        if part.bvh is None:
-            return None
-        key = ("along", number, direction.tobytes())
-        if key not in self._buffers:
-            if len(self._buffers) >= MAX_BUFFERS:
-                self._buffers.clear()
-            self._buffers[key] = ParallelBuffer.build(direction, *_bounding_spheres(part.kind))
-        return self._buffers[key]
+    def _shadow_buffer(
+        self, number: int, *, origin: NDArray | None = None, along: NDArray | None = None
+    ) -> LightBuffer | ParallelBuffer | None:
+        """The light buffer of part ``number`` for a batch of shadow rays (cached), if any.
 
-    def _light_buffer(self, number: int, origin: NDArray) -> LightBuffer | None:
-        """The light buffer of part ``number`` around a ``(3, 1)`` origin (cached), if any.
-
-        Only parts with a tree get one, and only where it pays
-        (:meth:`raytracer.lightbuffer.LightBuffer.build`); None otherwise.
+        For rays from a ``(3, 1)`` ``origin`` or along a ``(3,)`` direction
+        ``along``. Only parts with a tree get one, and only where it pays
+        (:mod:`raytracer.lightbuffer`); None otherwise.
         """
         part = self.parts[number]
-        if part.bvh is None:
+        if part.bvh is None or (origin is None and along is None):
             return None
-        key = (number, origin.tobytes())
+        point = origin is not None
+        key = (number, point, (origin if point else along).tobytes())
         if key not in self._buffers:
             if len(self._buffers) >= MAX_BUFFERS:
                 self._buffers.clear()
-            self._buffers[key] = LightBuffer.build(origin[:, 0], *_bounding_spheres(part.kind))
+            spheres = _bounding_spheres(part.kind)
+            self._buffers[key] = (
+                LightBuffer.build(origin[:, 0], *spheres)
+                if point
+                else ParallelBuffer.build(along, *spheres)
+            )
         return self._buffers[key]
 
     def surface(self, origins: NDArray, directions: NDArray, hits: Hits) -> Surface:

@@ -147,15 +147,19 @@ class LightBuffer:
         near = np.where(holds, -np.inf, (distance - reach) * (1 - GROW))
         return cls(position=position, start=start, prim=prim, near=near[prim], long=long, size=size)
 
-    def candidates(self, directions: NDArray, t_max: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    def candidates(
+        self, origins: NDArray, directions: NDArray, t_min: NDArray, t_max: NDArray
+    ) -> tuple[NDArray, NDArray, NDArray]:
         """The (ray, primitive) pairs to test for rays leaving the light.
 
         Parameters
         ----------
+        origins : (3, 1) float
+            The light's position (the rays' shared origin; not read).
         directions : (3, N) float
             Unit directions of rays from ``position``.
-        t_max : (N,) float
-            Where each ray's segment ends.
+        t_min, t_max : (N,) float
+            Each ray's segment (only where it ends matters here).
 
         Returns
         -------
@@ -338,13 +342,15 @@ class ParallelBuffer:
         )
 
     def candidates(
-        self, origins: NDArray, t_min: NDArray, t_max: NDArray
+        self, origins: NDArray, directions: NDArray, t_min: NDArray, t_max: NDArray
     ) -> tuple[NDArray, NDArray, NDArray]:
         """The (ray, primitive) pairs to test for rays along ``direction``.
 
         Parameters
         ----------
         origins : (3, N) float
+        directions : (3, N) float
+            ``direction`` for every ray (not read).
         t_min, t_max : (N,) float
             Each ray's segment.
 

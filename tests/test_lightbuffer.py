@@ -63,7 +63,7 @@ def test_every_hit_is_a_candidate_or_left_to_the_tree(count, light, dtype, seed)
     t_max = (10.0 ** rng.uniform(-2, 3, n)).astype(dtype)
     origin = position[:, None]
     with np.errstate(all="raise"):
-        ray, prim, rest = buffer.candidates(d, t_max)
+        ray, prim, rest = buffer.candidates(origin, d, dtype(0), t_max)
         t = spheres.intersect(center[:, :, None], radius[:, None], origin, d, dtype(0), t_max)
     listed = np.zeros((count, n), dtype=bool)
     listed[prim, ray] = True
@@ -82,7 +82,7 @@ def test_long_cells_list_nothing_and_send_their_rays_on():
     center = np.hstack([cloud, around])
     buffer = LightBuffer.build(np.zeros(3), center, np.full(center.shape[1], 0.05))
     d = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])
-    ray, _, rest = buffer.candidates(d, np.full(2, np.inf))
+    ray, _, rest = buffer.candidates(np.zeros((3, 1)), d, 0.0, np.full(2, np.inf))
     assert rest.tolist() == [0] and not (ray == 0).any()
     counts = np.diff(buffer.start)
     assert buffer.long[cube_cell(d[:, :1], buffer.size)[0]]
@@ -139,7 +139,7 @@ def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
     )
     light = np.array([[2.0], [2.0], [-45.0]])
     tree, brute = Geometry(world, accelerate=True), Geometry(world, accelerate=False)
-    assert tree._light_buffer(0, light) is not None
+    assert tree._shadow_buffer(0, origin=light) is not None
     rng = np.random.default_rng(0)
     d = normalize(rng.normal(size=(3, 4000)))
     t_max = 10.0 ** rng.uniform(0, 2, 4000)
@@ -179,7 +179,7 @@ def test_every_hit_along_one_direction_is_a_candidate_or_left_to_the_tree(
     t_min = np.where(rng.random(n) < 0.5, 0.0, 1e-6).astype(dtype)
     t_max = np.where(rng.random(n) < 0.5, np.inf, 10.0 ** rng.uniform(-2, 3, n)).astype(dtype)
     with np.errstate(all="raise"):
-        ray, prim, rest = buffer.candidates(o, t_min, t_max)
+        ray, prim, rest = buffer.candidates(o, d, t_min, t_max)
         t = spheres.intersect(center[:, :, None], radius[:, None], o, d, t_min, t_max)
     listed = np.zeros((count, n), dtype=bool)
     listed[prim, ray] = True
@@ -213,5 +213,6 @@ def test_a_cloud_of_spheres_seen_along_the_light_gets_a_parallel_buffer():
         np.concatenate([np.tile(0.5 * np.eye(3), (200, 1, 1)), centres[:, :, None]], 2)
     )
     tree = Geometry(world, accelerate=True)
-    assert tree._parallel_buffer(0, normalize(np.array([[1.0], [-1.0], [-0.5]]))[:, 0]) is not None
+    along = normalize(np.array([[1.0], [-1.0], [-0.5]]))[:, 0]
+    assert tree._shadow_buffer(0, along=along) is not None
     assert_directional_shadows_match(world, rng, 3000)
