@@ -421,6 +421,8 @@ def _wall_spheres(world: World, kinds: list) -> NDArray:
     the box of the eye, the point lights and every other primitive; a round
     candidate whose radius is ``WALL_RATIO`` times that box's largest side is a wall.
     """
+    if not kinds:  # nothing to draw
+        return np.zeros(0, dtype=np.intp)
     lo = np.concatenate([kind.bounds()[0] for kind in kinds])
     hi = np.concatenate([kind.bounds()[1] for kind in kinds])
     ids = np.concatenate([kind.ids for kind in kinds])

@@ -253,6 +253,15 @@ def test_the_centre_of_an_ambient_only_sphere_is_ma_c_a_exactly():
     assert image[0, 0].tolist() == [0.0, 0.0, 0.0]  # a miss is black
 
 
+def test_a_scene_with_no_primitives_renders_black():
+    scene = parse_scene(
+        """(Light a (type 0) (color .5 .5 .5)) (Light p (type 2) (color 1 1 1))
+        (Camera c) (G g (I c1 c) (I a1 a) (I p1 p (T 0 1 0))) (Render g)"""
+    )
+    image = raytracer.render(scene, size=(4, 3), spp=4)
+    assert image.shape == (3, 4, 3) and not image.any()
+
+
 def test_ambient_lights_add_up():
     lights = "(Light a (type 0) (color .5 .6 .7)) (Light b (type 0) (color .1 .1 .1))"
     got = centre(one_sphere("(ma .7) (mr 0)", lights, "(I a1 a) (I b1 b) (I b2 b)"))
