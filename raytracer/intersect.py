@@ -423,8 +423,9 @@ def _wall_spheres(world: World, kinds: list) -> NDArray:
     """
     if not kinds:  # nothing to draw
         return np.zeros(0, dtype=np.intp)
-    lo = np.concatenate([kind.bounds()[0] for kind in kinds])
-    hi = np.concatenate([kind.bounds()[1] for kind in kinds])
+    boxes = [kind.bounds() for kind in kinds]
+    lo = np.concatenate([box[0] for box in boxes])
+    hi = np.concatenate([box[1] for box in boxes])
     ids = np.concatenate([kind.ids for kind in kinds])
     big = _big_primitives(lo, hi)
     rest = np.setdiff1d(np.arange(len(ids)), big)

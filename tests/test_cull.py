@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_intersect_bvh import make_world, normalize
+from sphere_worlds import make_world
+from test_intersect_bvh import normalize
 
 from raytracer.cull import TangentPlanes
 from raytracer.intersect import Geometry, _wall_spheres

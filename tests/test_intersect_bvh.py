@@ -24,35 +24,17 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from sphere_worlds import make_world
 
 from raytracer import accel
 from raytracer.intersect import NO_HIT, Geometry
 from raytracer.shapes import kinds_of
-from raytracer.world import CameraRig, LightSet, MaterialTable, SphereSet, TriangleSet, World
 
 SCENES = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def normalize(v):
     return v / np.linalg.norm(v, axis=0)
-
-
-def make_world(world_from_object, dtype=np.float64) -> World:
-    """A world of unit spheres under ``(S, 3, 4)`` maps, inverted as world.flatten does."""
-    w = np.asarray(world_from_object, dtype=np.float64).reshape(-1, 3, 4)
-    linear_inv = np.linalg.inv(w[:, :, :3])
-    offset = -np.einsum("sij,sj->si", linear_inv, w[:, :, 3])
-    none3 = np.zeros((0, 3))
-    world = World(
-        spheres=SphereSet(
-            w, np.concatenate([linear_inv, offset[:, :, None]], axis=2), np.zeros(len(w), np.intp)
-        ),
-        triangles=TriangleSet(np.zeros((0, 3, 3)), np.zeros(0, np.intp)),
-        materials=MaterialTable(("m",), np.ones((1, 3)), *[np.zeros(1)] * 7),
-        lights=LightSet(np.zeros(3), none3, none3, none3, none3, np.zeros(0), np.zeros(0)),
-        camera=CameraRig(*[np.zeros(3)] * 5),
-    )
-    return world.astype(dtype)
 
 
 def random_rotations(rng, n):

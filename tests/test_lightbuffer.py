@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_intersect_bvh import make_world, normalize, random_scene
+from sphere_worlds import make_world
+from test_intersect_bvh import normalize, random_scene
 
 from raytracer.intersect import Geometry
 from raytracer.lightbuffer import LONG_LIST, LightBuffer, ParallelBuffer

@@ -35,21 +35,14 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
+from sphere_worlds import make_world
 
 from raytracer.errors import SceneError
 from raytracer.intersect import Geometry, Hits, cast_rays
 from raytracer.lights import offset_origin
 from raytracer.scene import parse_scene
 from raytracer.shapes import ellipsoids, spheres
-from raytracer.world import (
-    CameraRig,
-    LightSet,
-    MaterialTable,
-    SphereSet,
-    TriangleSet,
-    World,
-    flatten,
-)
+from raytracer.world import flatten
 
 U64 = 2.0**-53
 U32 = 2.0**-24
@@ -192,26 +185,8 @@ def normalize(v):
 
 
 # --------------------------------------------------------------------------------------
-# Worlds built directly from arrays (exact control over every matrix)
-
-
-def make_world(world_from_object, dtype=np.float64) -> World:
-    """A world of unit spheres under the given ``(S, 3, 4)`` maps, inverted as flatten does."""
-    w = np.asarray(world_from_object, dtype=np.float64).reshape(-1, 3, 4)
-    linear_inv = np.linalg.inv(w[:, :, :3])
-    offset = -np.einsum("sij,sj->si", linear_inv, w[:, :, 3])
-    s = len(w)
-    none3 = np.zeros((0, 3))
-    world = World(
-        spheres=SphereSet(
-            w, np.concatenate([linear_inv, offset[:, :, None]], axis=2), np.zeros(s, np.intp)
-        ),
-        triangles=TriangleSet(np.zeros((0, 3, 3)), np.zeros(0, np.intp)),
-        materials=MaterialTable(("m",), np.ones((1, 3)), *[np.zeros(1)] * 7),
-        lights=LightSet(np.zeros(3), none3, none3, none3, none3, np.zeros(0), np.zeros(0)),
-        camera=CameraRig(*[np.zeros(3)] * 5),
-    )
-    return world.astype(dtype)
+# Worlds built directly from arrays (exact control over every matrix): make_world,
+# from sphere_worlds
 
 
 def round_sphere_map(c, r):
