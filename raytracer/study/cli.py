@@ -1,0 +1,124 @@
+"""The command line of the study, ``python -m raytracer.study SCENE``.
+
+:func:`main` runs :func:`~raytracer.study.run.run_study_full` with the flags,
+writes the outputs (:func:`~raytracer.study.report.write_outputs`) and prints the
+summary. Errors in the scene are reported as ``file:line:col: message`` with exit
+status 1, like ``python -m raytracer``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+from raytracer.errors import SceneError
+from raytracer.study.report import summarize, write_outputs
+from raytracer.study.run import run_study_full
+from raytracer.study.sweep import BASELINE, REFERENCE
+
+EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
+
+
+def _size(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match or min(int(match[1]), int(match[2])) < 1:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 128x128, got '{text}'")
+    return int(match[1]), int(match[2])
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m raytracer.study``."""
+    p = argparse.ArgumentParser(
+        prog="python -m raytracer.study",
+        description="Measure what accuracy costs in time: render a scene across samples per "
+        "pixel, bounce depth, precision, jitter and BVH, one knob at a time around a baseline "
+        f"({BASELINE.describe()}), and compare every image with a converged reference "
+        f"({REFERENCE.spp} spp, depth {REFERENCE.depth}, {REFERENCE.dtype}, regular grid) by "
+        "PSNR, SSIM, max/mean absolute error and 8-bit differences.",
+        epilog="Writes study.csv, summary.txt and pareto.png (pareto.png needs matplotlib). "
+        "Errors in the scene are reported as file:line:col: message, with exit status 1.",
+    )
+    p.add_argument("scene", type=Path, help="the scene file (.scd)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="folder for the outputs, created if needed (default: study-<scene name>)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=None,
+        metavar="WxH",
+        help="image size in pixels (default: 128x128; 32x32 with --quick)",
+    )
+    p.add_argument(
+        "--repeat",
+        type=_positive,
+        default=None,
+        metavar="R",
+        help="renders per setting; the median time is reported (default: 3; 1 with --quick)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a fast look: few settings (spp 1/4/16, depth 0/1/3, float32/64, jitter off/on, "
+        "BVH off/default), reference 64 spp depth 6, small image, one render each",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        default=1,
+        metavar="N",
+        help="worker processes per render (default: 1, so that every setting is timed on one core)",
+    )
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress lines on stderr (the summary is still printed)",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the study from the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    out = args.out if args.out is not None else Path(f"study-{args.scene.stem}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # fail before the work, not after it
+        study = run_study_full(
+            args.scene,
+            size=args.size,
+            repeat=args.repeat,
+            quick=args.quick,
+            workers=args.workers,
+            progress=None if args.quiet else lambda line: print(line, file=sys.stderr),
+        )
+        for caught in study.warnings:
+            print(f"warning: {caught.message}", file=sys.stderr)
+        written = write_outputs(study, out)
+    except SceneError as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("raytracer.study: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (OSError, ValueError, MemoryError) as e:
+        print(f"raytracer.study: {e}", file=sys.stderr)
+        return EXIT_ERROR
+    print(summarize(study), end="")
+    print("\nWrote " + ", ".join(str(p) for p in written.values()))
+    return EXIT_OK

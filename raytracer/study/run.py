@@ -1,0 +1,346 @@
+"""Running a study: render every setting, time it, and make one row per point.
+
+The world is flattened once and not timed. The reference is rendered once; then
+every distinct setting of the sweep is rendered ``repeat`` times in this process,
+in rounds over all settings, and its median wall and CPU times kept. Each row of
+the result holds a setting, its times and ray counts, and its errors
+(:func:`raytracer.study.metrics.compare`) against the reference, with the keys of
+:data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer.render import as_world, render_full
+from raytracer.scene.model import Scene
+from raytracer.study.metrics import compare
+from raytracer.study.sweep import (
+    BASELINE,
+    QUICK_REFERENCE,
+    REFERENCE,
+    SETTING_COLUMNS,
+    Setting,
+    sweep,
+)
+from raytracer.world import World
+
+DEFAULT_SIZE = (128, 128)
+QUICK_SIZE = (32, 32)
+DEFAULT_REPEAT = 3
+
+# The columns of a row, in CSV order.
+COLUMNS = (
+    "knob",
+    "value",
+    *SETTING_COLUMNS,
+    "seconds",
+    "cpu_seconds",
+    "rays",
+    "camera_rays",
+    "shadow_rays",
+    "bounce_rays",
+    "rays_per_second",
+    "psnr",
+    "ssim",
+    "max_abs",
+    "mean_abs",
+    "frac_8bit",
+)
+
+
+@dataclass
+class Measurement:
+    """A setting rendered ``repeat`` times: its image, median times and ray counts.
+
+    ``cpu_seconds`` is the CPU time of this process alone (not of worker
+    processes): on a machine shared with other work it varies less than wall time.
+    """
+
+    image: NDArray
+    seconds: float
+    runs: list[float]
+    rays: dict[str, int]
+    cpu_seconds: float = math.nan
+    cpu_runs: list[float] = field(default_factory=list)
+
+
+def measure(
+    world: World,
+    setting: Setting,
+    *,
+    size: tuple[int, int],
+    repeat: int = 1,
+    workers: int = 1,
+) -> Measurement:
+    """Render ``setting`` ``repeat`` times in this process.
+
+    Parameters
+    ----------
+    world : World
+        The flattened scene (flattening is not timed).
+    setting : Setting
+    size : (int, int)
+        ``(width, height)``.
+    repeat : int
+        Renders to take the median wall time of.
+    workers : int
+        Worker processes per render (1: this process; pool start-up is then timed too).
+
+    Returns
+    -------
+    Measurement
+        ``image (H, W, 3) float64`` of the last render (renders are deterministic),
+        the median and every run's seconds, and rays per kind with ``total``.
+    """
+    settings = setting.render_settings(size=size, workers=workers)
+    runs, cpu_runs = [], []
+    for _ in range(max(1, repeat)):
+        start, cpu = time.perf_counter(), time.process_time()
+        result = render_full(world, settings)
+        runs.append(time.perf_counter() - start)
+        cpu_runs.append(time.process_time() - cpu)
+    rays = {kind: int(result.stats.rays.get(kind, 0)) for kind in ("camera", "shadow", "bounce")}
+    rays["total"] = int(result.stats.total_rays)
+    return Measurement(
+        result.image,
+        statistics.median(runs),
+        runs,
+        rays,
+        statistics.median(cpu_runs),
+        cpu_runs,
+    )
+
+
+@dataclass
+class Study:
+    """A finished study: the rows and what they were measured against.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per knob and value, with the keys of :data:`COLUMNS`.
+    source : str
+        The scene's name (its path when it came from a file).
+    size : (int, int)
+        ``(width, height)`` of every render.
+    repeat, workers : int
+    quick : bool
+    reference : Setting or None
+        The reference's setting (None when an image was given).
+    reference_seconds : float
+        Time of the one reference render (nan when an image was given).
+    reference_rays : int
+    primitives : dict
+        Primitives per kind, ``world.primitive_counts()`` (e.g. ``{"sphere": S,
+        "triangle": T}``), to tell whether the default builds a BVH.
+    warnings : list of warnings.WarningMessage
+        Everything warned while loading and rendering, each distinct one once.
+    bvh_difference : dict
+        For each BVH value studied, ``(max_abs, frac_8bit)`` of its image against
+        the baseline's (BVH default): the BVH must change nothing but time, and
+        rounding in the traversal may change the last bits only.
+    """
+
+    rows: list[dict]
+    source: str
+    size: tuple[int, int]
+    repeat: int
+    workers: int
+    quick: bool
+    reference: Setting | None
+    reference_seconds: float
+    reference_rays: int
+    primitives: dict[str, int]
+    warnings: list[warnings.WarningMessage] = field(default_factory=list)
+    bvh_difference: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+def run_study(
+    scene: Scene | World | str | Path,
+    *,
+    size: tuple[int, int] | None = None,
+    repeat: int | None = None,
+    quick: bool = False,
+    workers: int = 1,
+    reference: Mapping[str, Any] | NDArray | None = None,
+) -> list[dict]:
+    """Render a scene across the accuracy knobs; one row of measurements per setting.
+
+    Parameters
+    ----------
+    scene : Scene, World, str or Path
+        The scene, its flattened world, or a ``.scd`` path.
+    size : (int, int) or None
+        ``(width, height)``; None: 128x128, or 32x32 with ``quick``.
+    repeat : int or None
+        Renders per setting, of which the median time is kept; None: 3, or 1 with
+        ``quick``.
+    quick : bool
+        Few settings (spp 1/4/16, depth 0/1/3, both precisions, jitter off/on, BVH
+        off/default) and a cheaper reference (64 spp, depth 6).
+    workers : int
+        Worker processes per render; 1 (the default) keeps every setting on one
+        core so that times compare like with like.
+    reference : mapping, (H, W, 3) array or None
+        None: the converged reference (256 spp, depth 8, float64, regular; 64 spp,
+        depth 6 with ``quick``). A mapping overrides fields of it, e.g.
+        ``{"spp": 1024}``. An array is used as the reference image itself.
+
+    Returns
+    -------
+    list of dict
+        Rows with the keys of :data:`COLUMNS`: ``knob`` and ``value`` (the knob
+        varied and its value), the setting (``spp, depth, dtype, jitter, bvh``),
+        ``seconds`` (median wall time), ``cpu_seconds`` (median CPU time of this
+        process), ``rays`` (total; also ``camera_rays``,
+        ``shadow_rays``, ``bounce_rays``), ``rays_per_second``, and the errors of
+        :func:`~raytracer.study.metrics.compare` (``psnr`` is inf where the image
+        equals the reference).
+
+    Warns
+    -----
+    Whatever loading and rendering warn (e.g. SceneWarning, RenderWarning for
+    float32 on a large scene), each distinct warning once, after the study.
+    :func:`run_study_full` records them instead.
+    """
+    study = run_study_full(
+        scene, size=size, repeat=repeat, quick=quick, workers=workers, reference=reference
+    )
+    for caught in study.warnings:
+        warnings.warn(caught.message, caught.category, stacklevel=2)
+    return study.rows
+
+
+def run_study_full(
+    scene: Scene | World | str | Path,
+    *,
+    size: tuple[int, int] | None = None,
+    repeat: int | None = None,
+    quick: bool = False,
+    workers: int = 1,
+    reference: Mapping[str, Any] | NDArray | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Study:
+    """:func:`run_study`, returning the reference used and the warnings recorded too.
+
+    Parameters
+    ----------
+    scene, size, repeat, quick, workers, reference
+        As for :func:`run_study`.
+    progress : callable or None
+        Called with a line of text as each render finishes (e.g. ``print``).
+
+    Returns
+    -------
+    Study
+        The rows, the reference, and every distinct warning (recorded, not issued).
+    """
+    size = tuple(int(v) for v in (size or (QUICK_SIZE if quick else DEFAULT_SIZE)))
+    repeat = int(repeat if repeat is not None else (1 if quick else DEFAULT_REPEAT))
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
+    say = progress or (lambda line: None)
+    # Record every warning (parsing, flattening, float32 checks): a study renders
+    # the same world dozens of times and must neither crash on nor repeat them.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        world = as_world(scene)
+        ref_setting, ref_image, ref_seconds, ref_rays = _reference(
+            world, reference, quick=quick, size=size, workers=workers
+        )
+        if ref_setting is not None:
+            say(f"reference: {ref_setting.describe()}: {ref_seconds:.2f} s, {ref_rays:,} rays")
+
+        # The baseline is in every knob's sweep: render each distinct setting once.
+        settings = list(dict.fromkeys(setting for _, setting in sweep(quick=quick)))
+        measured: dict[Setting, Measurement] = {}
+        # Repeats go round the whole sweep rather than back to back: a burst of load
+        # from other processes then slows one run of several settings, which the
+        # median drops, instead of every run of one setting.
+        for round_ in range(repeat):
+            for setting in settings:
+                m = measure(world, setting, size=size, repeat=1, workers=workers)
+                if setting in measured:
+                    measured[setting].runs += m.runs
+                    measured[setting].cpu_runs += m.cpu_runs
+                else:
+                    measured[setting] = m
+                say(
+                    f"[{round_ + 1}/{repeat}] {setting.describe()}: {m.seconds:.3f} s, "
+                    f"{m.rays['total']:,} rays"
+                )
+        for m in measured.values():
+            m.seconds = statistics.median(m.runs)
+            m.cpu_seconds = statistics.median(m.cpu_runs)
+        errors = {setting: compare(m.image, ref_image) for setting, m in measured.items()}
+        rows = [_row(knob, s, measured[s], errors[s]) for knob, s in sweep(quick=quick)]
+    base = measured[BASELINE].image
+    bvh_difference = {}
+    for setting, m in measured.items():
+        if setting == replace(BASELINE, bvh=setting.bvh):
+            d = compare(m.image, base)
+            bvh_difference[setting.bvh] = (d["max_abs"], d["frac_8bit"])
+    return Study(
+        rows=rows,
+        source=world.source,
+        size=size,
+        repeat=repeat,
+        workers=workers,
+        quick=quick,
+        reference=ref_setting,
+        reference_seconds=ref_seconds,
+        reference_rays=ref_rays,
+        primitives=dict(world.primitive_counts()),
+        warnings=_distinct(caught),
+        bvh_difference=bvh_difference,
+    )
+
+
+def _reference(world, reference, *, quick, size, workers):
+    """The reference image: given, or rendered once from a (possibly overridden) setting."""
+    if reference is not None and not isinstance(reference, Mapping):
+        image = np.asarray(reference, dtype=np.float64)
+        if image.shape != (size[1], size[0], 3):
+            raise ValueError(
+                f"reference image has shape {image.shape}, expected {(size[1], size[0], 3)}"
+            )
+        return None, image, math.nan, 0
+    setting = replace(QUICK_REFERENCE if quick else REFERENCE, **dict(reference or {}))
+    m = measure(world, setting, size=size, repeat=1, workers=workers)
+    return setting, m.image, m.seconds, m.rays["total"]
+
+
+def _row(knob: str, setting: Setting, m: Measurement, errors: dict[str, float]) -> dict:
+    row = {"knob": knob, "value": getattr(setting, knob), **setting.__dict__}
+    row.update(
+        seconds=m.seconds,
+        cpu_seconds=m.cpu_seconds,
+        rays=m.rays["total"],
+        camera_rays=m.rays["camera"],
+        shadow_rays=m.rays["shadow"],
+        bounce_rays=m.rays["bounce"],
+        rays_per_second=m.rays["total"] / m.seconds if m.seconds > 0 else math.nan,
+    )
+    row.update(errors)
+    return row
+
+
+def _distinct(caught: Iterable[warnings.WarningMessage]) -> list[warnings.WarningMessage]:
+    seen, out = set(), []
+    for w in caught:
+        key = (w.category, str(w.message))
+        if key not in seen:
+            seen.add(key)
+            out.append(w)
+    return out

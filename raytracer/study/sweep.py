@@ -1,0 +1,167 @@
+"""What a study renders: the knobs, their values, and one setting per point.
+
+A :class:`Setting` is one point of the study: the five render options that trade
+accuracy for time. :func:`sweep` varies each knob alone around :data:`BASELINE`;
+:data:`REFERENCE` is the converged image every point is compared with. A row of
+the study carries its setting in the columns :data:`SETTING_COLUMNS`, which
+:func:`describe` and :func:`short_label` put into words.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from raytracer.settings import RenderSettings
+
+# The knobs' values, full study and --quick.
+SPP = (1, 4, 9, 16, 25, 36, 64)
+DEPTHS = (0, 1, 2, 3, 4, 5)
+DTYPES = ("float32", "float64")
+JITTER = (False, True)
+BVH = ("off", "default", "on")
+QUICK_SPP = (1, 4, 16)
+QUICK_DEPTHS = (0, 1, 3)
+QUICK_BVH = ("off", "default")
+
+# What the BVH column means, as RenderSettings.accelerate.
+ACCELERATE = {"default": None, "off": False, "on": True}
+
+# Jittered settings use this seed, so that a study is reproducible.
+SEED = 0
+
+# The columns of a row that say which setting it is, in CSV order.
+SETTING_COLUMNS = ("spp", "depth", "dtype", "jitter", "bvh")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One point of the study: the render options that trade accuracy for time.
+
+    Attributes
+    ----------
+    spp : int
+        Samples per pixel (a perfect square).
+    depth : int
+        Most mirror bounces.
+    dtype : {"float32", "float64"}
+        Precision of geometry and rays.
+    jitter : bool
+        Jittered (seeded with ``SEED``) rather than regular grid samples.
+    bvh : {"default", "off", "on"}
+        :attr:`~raytracer.settings.RenderSettings.accelerate`: None, False, True.
+    """
+
+    spp: int = 4
+    depth: int = 3
+    dtype: str = "float64"
+    jitter: bool = False
+    bvh: str = "default"
+
+    def render_settings(self, *, size: tuple[int, int], workers: int = 1) -> RenderSettings:
+        """The :class:`~raytracer.settings.RenderSettings` that render this setting.
+
+        Parameters
+        ----------
+        size : (int, int)
+            ``(width, height)`` of the image.
+        workers : int
+            Worker processes per render.
+
+        Examples
+        --------
+        >>> s = Setting(spp=16, bvh="off").render_settings(size=(8, 8))
+        >>> s.samples_per_edge, s.accelerate, s.dtype.name
+        (4, False, 'float64')
+        """
+        return RenderSettings(
+            size=size,
+            spp=self.spp,
+            depth=self.depth,
+            dtype=np.dtype(self.dtype),
+            jitter=self.jitter,
+            seed=SEED,
+            workers=workers,
+            accelerate=ACCELERATE[self.bvh],
+        )
+
+    def describe(self) -> str:
+        """The setting in words, e.g. ``'spp 16, depth 3, float64, regular, BVH default'``."""
+        return describe(self.__dict__)
+
+
+BASELINE = Setting()
+REFERENCE = Setting(spp=256, depth=8)
+QUICK_REFERENCE = Setting(spp=64, depth=6)
+
+
+def sweep(*, quick: bool = False) -> list[tuple[str, Setting]]:
+    """The settings of a study: each knob varied alone around :data:`BASELINE`.
+
+    Parameters
+    ----------
+    quick : bool
+        The few settings of ``--quick`` instead of the full study.
+
+    Returns
+    -------
+    list of (str, Setting)
+        ``(knob, setting)`` pairs, knob by knob; the baseline appears once per knob.
+
+    Examples
+    --------
+    >>> [(knob, s.spp) for knob, s in sweep(quick=True) if knob == "spp"]
+    [('spp', 1), ('spp', 4), ('spp', 16)]
+    """
+    values = {
+        "spp": QUICK_SPP if quick else SPP,
+        "depth": QUICK_DEPTHS if quick else DEPTHS,
+        "dtype": DTYPES,
+        "jitter": JITTER,
+        "bvh": QUICK_BVH if quick else BVH,
+    }
+    return [(knob, replace(BASELINE, **{knob: v})) for knob, vs in values.items() for v in vs]
+
+
+def setting_of(row: Mapping[str, Any]) -> tuple:
+    """The setting columns of a row, as a hashable key (rows of one setting share it)."""
+    return tuple(row.get(k) for k in SETTING_COLUMNS)
+
+
+def describe(row: Mapping[str, Any]) -> str:
+    """A row's setting in words.
+
+    Examples
+    --------
+    >>> describe({"spp": 16, "depth": 3, "dtype": "float32", "jitter": True, "bvh": "off"})
+    'spp 16, depth 3, float32, jittered, BVH off'
+    """
+    sampling = "jittered" if row["jitter"] else "regular"
+    return f"spp {row['spp']}, depth {row['depth']}, {row['dtype']}, {sampling}, BVH {row['bvh']}"
+
+
+def short_label(row: Mapping[str, Any]) -> str:
+    """What distinguishes a row's setting from the baseline, e.g. ``'spp 16'``.
+
+    Examples
+    --------
+    >>> short_label({"spp": 4, "depth": 0, "dtype": "float64", "jitter": False, "bvh": "default"})
+    'depth 0'
+    """
+    parts = []
+    for key in SETTING_COLUMNS:
+        value, base = row.get(key), getattr(BASELINE, key)
+        if value == base:
+            continue
+        if key == "jitter":
+            parts.append("jittered" if value else "regular")
+        elif key == "dtype":
+            parts.append(str(value))
+        elif key == "bvh":
+            parts.append(f"BVH {value}")
+        else:
+            parts.append(f"{key} {value}")
+    return ", ".join(parts) or "baseline"
