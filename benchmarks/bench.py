@@ -1,4 +1,7 @@
-"""``python -m raytracer.bench``: measure speed, scaling, memory and the effects plan.
+"""``python -m benchmarks.bench``: measure speed, scaling, memory and the effects plan.
+
+Run it from the repository root: ``benchmarks/`` is a developer tool beside the
+package, not part of the installed ``raytracer``.
 
 Every timing is of a whole process, ``python -m raytracer SCENE OUT ...``, as a
 user would run it (start-up, parsing, rendering and writing the file included),
@@ -13,11 +16,11 @@ sections:
 * **workers**: one worker against two on the same scene;
 * **memory**: peak resident memory of the whole process tree at 1920x1080, 16 spp;
 * **plan**: rays traced and time with the effects plan and with every pass forced
-  on (in-process, so the two differ only by the plan).
+  on (``exhaustive``; in-process, so the two differ only by the plan).
 
 This is a measurement, not a test: the test suite checks correctness and never
-asserts a timing. ``--quick`` runs a small version of every section (for the test
-that keeps this script working).
+asserts a timing. ``--quick`` runs a small version of every section, to check that
+the script still works.
 """
 
 from __future__ import annotations
@@ -37,11 +40,13 @@ from pathlib import Path
 
 COURSE_SCENES = ("scene1", "scene2", "scene3", "scene4", "scene5", "dunkit", "teapot")
 SCALING_SCENES = ("spheres-10", "spheres-100", "spheres-1000")
+# This file is benchmarks/bench.py in the repository.
+REPOSITORY = Path(__file__).resolve().parents[1]
 
 
 def default_shared() -> Path:
     """The ``shared`` folder beside the repository (where the course files live)."""
-    return Path(__file__).resolve().parents[1].parent / "shared"
+    return REPOSITORY.parent / "shared"
 
 
 # --------------------------------------------------------------------------------------
@@ -152,8 +157,14 @@ def _tree_rss(root: int) -> int:
 
 
 def plan_savings(scene: Path, size: tuple[int, int], spp: int) -> dict:
-    """Rays and seconds with the effects plan and with every pass forced on."""
+    """Rays and seconds with the effects plan and with every pass forced on.
+
+    The world is flattened once and rendered in this process twice, with the same
+    :class:`~raytracer.settings.RenderSettings` but ``exhaustive``, so the two
+    differ only by what the plan leaves out; the images must be identical.
+    """
     from raytracer.render import render_full
+    from raytracer.settings import RenderSettings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -161,9 +172,10 @@ def plan_savings(scene: Path, size: tuple[int, int], spp: int) -> dict:
         from raytracer.world import flatten
 
         world = flatten(load_scene(scene))
+        settings = RenderSettings(size=size, spp=spp, depth=3)
         out = {}
-        for name, force in (("plan", False), ("forced", True)):
-            result = render_full(world, size=size, spp=spp, depth=3, force_all=force)
+        for name, exhaustive in (("plan", False), ("forced", True)):
+            result = render_full(world, settings.replace(exhaustive=exhaustive))
             out[name] = {
                 "seconds": result.seconds,
                 "rays": result.stats.total_rays,
@@ -347,7 +359,7 @@ def report(results: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its tables."""
     p = argparse.ArgumentParser(
-        prog="python -m raytracer.bench", description=__doc__.split("\n")[0]
+        prog="python -m benchmarks.bench", description=__doc__.split("\n")[0]
     )
     p.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
     p.add_argument("--quick", action="store_true", help="small sizes: checks the script works")
@@ -359,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = p.parse_args(argv)
-    own = Path(__file__).resolve().parents[1] / "scenes"
+    own = REPOSITORY / "scenes"
     results = bench(args.shared, own, repeat=args.repeat, quick=args.quick)
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2) + "\n")

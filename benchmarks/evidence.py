@@ -1,8 +1,9 @@
 """Evidence: the textbook ray-sphere test and fixed epsilons against this implementation.
 
-Run ``python -m raytracer.evidence`` (``--rays N`` for a smaller or larger sample). It
-prints one markdown table per precision (float64, then float32) for the main hard cases
-of ``ROBUSTNESS.md``, each measured on the same fixed-seed sample of rays for every
+Run ``python -m benchmarks.evidence`` from the repository root (``--rays N`` for a
+smaller or larger sample; it needs mpmath, from the ``test`` extra). It prints one
+markdown table per precision (float64, then float32) for the main hard cases of
+``docs/robustness.md``, each measured on the same fixed-seed sample of rays for every
 method:
 
 ======================  ==============================================================
@@ -26,15 +27,16 @@ Methods (columns):
 * **+1e-4 n**: the textbook solver; spawned rays start ``1e-4`` along the normal;
 * **this**: :func:`raytracer.shapes.spheres.intersect` and ``surface`` (Hearn-Baker
   discriminant, Press roots, re-projected point, error band), spawned rays from
-  :func:`raytracer.lights.offset_origin` with ``t_min = band``, as the integrator makes
-  them; :mod:`raytracer.shapes.ellipsoids` for HC9.
+  :func:`raytracer.hits.offset_origin` (the offset of ``SurfaceHits.spawn``) with
+  ``t_min = band``, as the integrator makes them; :mod:`raytracer.shapes.ellipsoids`
+  for HC9.
 
 The three baselines are implemented here, in a few lines each (``_textbook``,
 ``_spawn_baseline``); the last column calls the project's own functions.
 
 How to read the cells: *misclassified* is the share of rays whose hit or miss disagrees
 with exact arithmetic (mpmath on the exact float inputs); *rays in the B1 band* says how
-many of them lie within ``4u(|f| + r)`` of tangency, where ROBUSTNESS.md's bar B1 makes
+many of them lie within ``4u(|f| + r)`` of tangency, where docs/robustness.md's bar B1 makes
 no promise (in float32 at D = 1e4 that is every ray: float32 cannot place a 1e-3 sphere
 there at all); *max rel. t error* is over non-grazing hits (impact <= 0.9 r; for the
 ellipsoid, world-space incidence ``|n.d| >= 0.2``, since a ray can meet its 1e-4-thin
@@ -56,7 +58,7 @@ import mpmath as mp
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.lights import offset_origin
+from raytracer.hits import offset_origin
 from raytracer.shapes import ellipsoids, spheres
 
 METHODS = ("textbook", "t_min = 1e-4", "+1e-4 n", "this")
@@ -228,7 +230,7 @@ def spawned(rng, c, r, o, d, target: Callable) -> dict:
         origin, t_min = _spawn_baseline(method, p, n)
         out[method] = 100 * float(np.mean(target(method, origin, w, t_min)))
     w = hemisphere(rng, this.normal)
-    origin = offset_origin(this.point, this.normal, this.band)
+    origin = offset_origin(this.point, this.normal, this.band, w)
     out["this"] = 100 * float(np.mean(target("this", origin, w, this.band)))
     return out
 
@@ -379,7 +381,7 @@ def format_table(rows: list[Row]) -> str:
 def main(argv: list[str] | None = None) -> None:
     """Print the evidence tables, float64 then float32."""
     parser = argparse.ArgumentParser(
-        prog="python -m raytracer.evidence", description=__doc__.split("\n")[0]
+        prog="python -m benchmarks.evidence", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--rays", type=int, default=2000, help="rays per case (default 2000)")
     parser.add_argument("--seed", type=int, default=2024)

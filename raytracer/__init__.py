@@ -4,27 +4,32 @@ The public surface:
 
 * :func:`load_scene` / :func:`parse_scene`: ``.scd`` files to a scene model;
 * :func:`flatten`: the scene model to world arrays;
-* :func:`render` and :func:`render_terms`: images, and their per-term parts;
+* :func:`render` and :func:`render_terms`: images, and their per-term parts,
+  with the options of :class:`RenderSettings`;
 * :func:`cast_rays`: nearest hits of any rays against a scene;
 * :mod:`raytracer.shading`: the Phong terms as array functions, the ones the
   renderer itself calls.
 """
 
 from raytracer import shading
+from raytracer.aggregate import Aggregate
 from raytracer.errors import RenderWarning, SceneError, SceneWarning
-from raytracer.intersect import Geometry, RayHits, cast_rays
+from raytracer.hits import SurfaceHits
+from raytracer.intersect import cast_rays
 from raytracer.render import render, render_full, render_terms
 from raytracer.scene import load_scene, parse_scene
+from raytracer.settings import RenderSettings
 from raytracer.world import World, flatten
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Geometry",
-    "RayHits",
+    "Aggregate",
+    "RenderSettings",
     "RenderWarning",
     "SceneError",
     "SceneWarning",
+    "SurfaceHits",
     "World",
     "cast_rays",
     "flatten",

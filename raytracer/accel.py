@@ -14,7 +14,7 @@ by box tests, all vectorised, so that Python only loops over tree levels:
    At a leaf a packet is split into its rays, each slab-tested on its own. The
    result is every ``(ray, leaf)`` pair whose box the ray's segment meets.
 2. **Leaves** are then tested as flat ``(ray, primitive)`` lists by the caller
-   (:class:`raytracer.intersect.Geometry`), nearest-entered leaves first.
+   (:mod:`raytracer.tree`), nearest-entered leaves first.
 
 The build uses the binned surface area heuristic (SAH), with leaves of at most
 ``leaf_size`` primitives.
@@ -105,7 +105,7 @@ def build(lo: NDArray, hi: NDArray, *, leaf_size: int = LEAF_SIZE) -> BVH:
     drag small ones into every ray's tests.
 
     The tree is built a level at a time, every node of a level in the same array
-    operations, so Python loops over levels, not nodes (6320 triangles: 14 ms).
+    operations, so Python loops over levels, not nodes.
 
     Examples
     --------
@@ -286,6 +286,26 @@ def box_area(lo: NDArray, hi: NDArray) -> NDArray:
     return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
 
 
+def big_primitives(lo: NDArray, hi: NDArray, most: int) -> NDArray:
+    """Primitives so large that most rays would test them anyway, at most ``most``.
+
+    Those whose box ``(lo, hi)`` (each ``(P, 3)``) has more than 1/16 of the
+    surface area of the box of all of them: the course's radius-1e5 wall
+    spheres, or a huge floor sphere. In a tree they sit near the root, every ray
+    visits them, and their boxes tell nothing; tested densely beside the tree they
+    cost no box tests, and their hits bound the traversal of everything else.
+
+    Returns
+    -------
+    (B,) intp
+        Their indices; none if there are more than ``most``.
+    """
+    area = box_area(lo, hi)
+    total = box_area(lo.min(axis=0), hi.max(axis=0))
+    big = np.flatnonzero(area > total / 16)
+    return big if len(big) <= most else np.zeros(0, dtype=np.intp)
+
+
 def _grow(lo: NDArray, hi: NDArray) -> tuple[NDArray, NDArray]:
     """Grow boxes by 4 ulps of their largest coordinate, so rounding never shrinks them."""
     pad = 4 * np.spacing(np.maximum(np.abs(lo), np.abs(hi)).max(axis=1, keepdims=True))
@@ -300,7 +320,7 @@ def safe_inverse(directions: NDArray) -> NDArray:
     """``1 / d`` per component, with zeros replaced by a tiny number of the same sign.
 
     Slab tests divide by direction components; a zero one would give
-    ``0 * inf = NaN`` for an origin on a slab plane (ROBUSTNESS.md HC11). The floor
+    ``0 * inf = NaN`` for an origin on a slab plane (docs/robustness.md HC11). The floor
     ``2^(-maxexp/3)`` keeps ``(box - origin) / d`` finite for any coordinate below
     ``2^(2 maxexp / 3)`` (1e205 in float64). Components at the floor (zeros, of
     either sign, and anything smaller) are *parallel* to their slabs, and the
@@ -345,8 +365,8 @@ class Pairs:
 # single rays, since its box tests would then admit rays the node's children
 # exclude. Measured over the course scenes, 32 beat 64, and a middle size of 8
 # cost more in bookkeeping than it saved. Since a traversal step tests both
-# children from one gather, a spread of 0.4 beat 0.2 (spheres-1000 -10%, scene5
-# and teapot a few per cent): wider packets split further down are still cheap.
+# children from one gather, a spread of 0.4 beat 0.2: wider packets split
+# further down are still cheap.
 PACKET_SIZES = (32, 1)
 COHERENT_SPREAD = 0.4
 # A packet is wide once its beam is this many times its node's size (measured: 1
@@ -494,8 +514,8 @@ _SIDES = np.array([[0], [1]], dtype=np.intp)
 
 
 # A step's pairs are taken this many at a time, so that its (3, 2, P)
-# temporaries stay in the L2 cache: measured on the course scenes, 4k-8k
-# pairs ran 20% faster than whole fronts of 50k and more.
+# temporaries stay in the L2 cache: 4k-8k pairs ran faster than whole fronts
+# of 50k and more.
 STEP_PAIRS = 8192
 
 
@@ -515,8 +535,8 @@ class _RayBounds:
 
     The rays' inverse directions, segment ends and (unless shared) origins are
     packed into one ``(8, N)`` array, rows ``inverse, t_min, t_max, origins``, so
-    that gathering them for a step is one ``take`` rather than six: measured
-    here, a quarter of the time.
+    that gathering them for a step is one ``take`` rather than six (six
+    separate gathers had cost more than the box arithmetic).
     """
 
     def __init__(self, origins, inverse, t_min, t_max) -> None:

@@ -1,4 +1,4 @@
-"""Camera rays through the four-corner viewport (SPEC.md section 2).
+"""Camera rays through the four-corner viewport (docs/contract.md section 2).
 
 Pixel ``(x, y)`` of a ``W x H`` image, with ``k x k`` samples, has sample
 ``(i, j)`` at
@@ -87,7 +87,7 @@ def camera_rays(
     jitter_seed : int or None
         Jitter the samples inside their grid cells, with offsets drawn from this
         seed and each sample's place in the whole image (so any tiling gives the
-        same rays, :mod:`raytracer.sampling`); None for the regular grid of SPEC.md.
+        same rays, :mod:`raytracer.sampling`); None for the regular grid of docs/contract.md.
 
     Returns
     -------
@@ -127,7 +127,7 @@ def camera_rays(
         u = (tile.x0 + x + (i + sampling.uniform(jitter_seed, 0, index)) / k) / width
         v = 1.0 - (tile.y0 + y + (j + sampling.uniform(jitter_seed, 1, index)) / k) / height
 
-    # P(u, v) - e, with the bilinear form of SPEC.md rewritten around the lower left
+    # P(u, v) - e, with the bilinear form of docs/contract.md rewritten around the lower left
     # corner: LL + u (LR - LL) + v (UL - LL) + u v (LL - LR - UL + UR), whose last
     # term vanishes for the usual parallelogram viewport. Computed in float64
     # whatever the render precision.

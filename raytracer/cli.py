@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from raytracer.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.settings import RenderSettings
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -197,10 +198,34 @@ def _render(args: argparse.Namespace) -> int:
     world = flatten(scene, smooth=args.smooth)
     if fmt == "JPEG" and args.workers > 1:
         # Worker processes render; meanwhile this one loads the JPEG writer
-        # (imageio and its Pillow plugin: 60 ms that would otherwise come after).
+        # (imageio and its Pillow plugin: a slow import that would otherwise come after).
         threading.Thread(target=prepare_writer, args=(args.output,), daemon=True).start()
-    result = render_full(
-        world,
+    settings = settings_of(args)
+    result = render_full(world, settings)
+    write_image(args.output, result.image)
+    wall = time.perf_counter() - started
+    if args.stats is not None:
+        report = result.stats.to_json(
+            result.plan.effects,
+            wall=wall,
+            plan=str(result.plan),
+            settings={
+                "size": list(settings.size),
+                "spp": settings.spp,
+                "depth": settings.depth,
+                "dtype": settings.dtype.name,
+                "workers": settings.workers,
+            },
+        )
+        _write_text(args.stats, json.dumps(report, indent=2) + "\n")
+    if not args.quiet:
+        print(_summary(args, result, wall), file=sys.stderr)
+    return EXIT_OK
+
+
+def settings_of(args: argparse.Namespace) -> RenderSettings:
+    """The :class:`~raytracer.settings.RenderSettings` the command line asks for."""
+    return RenderSettings(
         size=args.size,
         spp=args.spp,
         depth=args.depth,
@@ -211,25 +236,6 @@ def _render(args: argparse.Namespace) -> int:
         memory=None if args.memory is None else args.memory * 2**20,
         progress=None if not args.quiet else False,
     )
-    write_image(args.output, result.image)
-    wall = time.perf_counter() - started
-    if args.stats is not None:
-        report = result.stats.to_json(
-            result.plan.effects,
-            wall=wall,
-            plan=str(result.plan),
-            settings={
-                "size": list(args.size),
-                "spp": args.spp,
-                "depth": args.depth,
-                "dtype": args.dtype,
-                "workers": args.workers,
-            },
-        )
-        _write_text(args.stats, json.dumps(report, indent=2) + "\n")
-    if not args.quiet:
-        print(_summary(args, result, wall), file=sys.stderr)
-    return EXIT_OK
 
 
 def _summary(args, result, wall: float) -> str:

@@ -1,14 +1,14 @@
 """Where a ray can first meet a wall sphere: a cheap lower bound from a tangent plane.
 
-The course builds its rooms from spheres of radius 1e5 (``scene4``, ``scene5``,
-the refraction and area-light scenes), and every ray of such a room is tested
+The course builds its rooms from spheres of radius 1e5 (its refraction and
+area-light scenes among them), and every ray of such a room is tested
 against each of them. A sphere lies wholly on one side of each of its tangent
 planes, so a ray cannot meet it before it crosses that plane: with the plane
 facing the eye, the crossing is one dot product per (ray, wall), a matrix
 product for all of them, against about forty array passes for the sphere test
 itself. For a wall that bound is tight (the sphere departs from the plane by
-``d^2 / 2r`` at a distance ``d`` from the tangent point: 0.05 at the far end of
-``scene5``'s room), so a ray is tested against the one wall it reaches first
+``d^2 / 2r`` at a distance ``d`` from the tangent point: 0.05 at ``d = 100``,
+the far end of a room), so a ray is tested against the one wall it reaches first
 and, but near corners, no other; and a shadow ray, whose segment ends at the
 room's surfaces, is tested against almost none.
 
@@ -24,9 +24,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer.accel import big_primitives
+from raytracer.dense import Dense, any_hit, chunks
+from raytracer.rays import Rays, ShadowBatch
+from raytracer.shapes.base import Shape
+
 # The margin, in units of the scene's coordinate size times machine epsilon:
 # 4096 ulps, where the sphere test decides a grazing ray to within a few.
 MARGIN_ULPS = 4096.0
+# A round sphere is a wall when its radius is this many times the size of the
+# rest of the scene: its tangent plane then departs from it by at most 1/32 of
+# that size within the scene.
+WALL_RATIO = 16.0
 
 
 @dataclass(frozen=True)
@@ -114,3 +123,119 @@ class TangentPlanes:
         enter *= 1 - 4 * eps
         enter[~outside] = -np.inf
         return enter
+
+
+@dataclass(frozen=True)
+class Walls:
+    """A densely tested shape of exact spheres, some of them walls.
+
+    Nearest hits test every sphere (the walls' planes would cost as much as the
+    test they save); shadow rays test the ``rest`` densely and each wall only
+    where their segments reach its tangent plane: for shadow rays within a room,
+    hardly any.
+
+    Attributes
+    ----------
+    shape : Shape
+        All the spheres.
+    walls : Shape
+        The walls among them.
+    planes : TangentPlanes
+        The walls' tangent planes facing the eye.
+    rest : Shape or None
+        The other spheres (None if every one is a wall).
+    """
+
+    shape: Shape
+    walls: Shape
+    planes: TangentPlanes
+    rest: Shape | None
+    tree = False
+
+    @classmethod
+    def split(cls, shape: Shape, walls: NDArray, eye: NDArray) -> Walls | None:
+        """``shape`` with its primitives of global ids ``walls`` marked; None if it has none."""
+        which = np.isin(shape.ids, walls)
+        if not shape.exact_spheres or not which.any():
+            return None
+        wall = shape.select(np.flatnonzero(which))
+        rest = shape.select(np.flatnonzero(~which)) if not which.all() else None
+        return cls(shape, wall, TangentPlanes.facing(*wall.bounding_spheres(), eye), rest)
+
+    def closest(self, rays: Rays, best) -> None:
+        """Merge each ray's nearest hit on any of the spheres into ``best``."""
+        Dense(self.shape).closest(rays, best)
+
+    def any_hit(self, rays: ShadowBatch) -> NDArray:
+        """``(N,) bool``: whether each ray's segment meets any of the spheres."""
+        blocked = self._walls_between(rays)
+        if self.rest is not None:
+            blocked |= any_hit(self.rest, rays)
+        return blocked
+
+    def _walls_between(self, rays: ShadowBatch) -> NDArray:
+        """Which rays' segments meet a wall sphere (other than their ``exclude`` id).
+
+        Only the (ray, wall) pairs whose segment reaches the wall's tangent plane
+        are tested.
+        """
+        walls = self.walls
+        t_min, t_max = rays.segments()
+        blocked = np.zeros(rays.size, dtype=bool)
+        for part in chunks(rays.size, len(walls.ids), walls):
+            o, d = rays.origins_of(part), rays.direction[:, part]
+            may = self.planes.entry(o, d) < t_max[part]
+            if rays.exclude is not None:
+                may &= walls.ids[:, None] != rays.exclude[part]
+            for wall in np.flatnonzero(may.any(axis=1)):
+                which = np.flatnonzero(may[wall] & ~blocked[part])
+                t = walls.intersect_pairs(
+                    np.full(which.size, wall),
+                    o if o.shape[1] == 1 else o.take(which, axis=1),
+                    d.take(which, axis=1),
+                    t_min[part][which],
+                    t_max[part][which],
+                )
+                blocked[part.start + which[np.isfinite(t)]] = True
+        return blocked
+
+
+def wall_spheres(shapes: list[Shape], points: NDArray, most: int) -> NDArray:
+    """Global ids of the exact spheres that are walls.
+
+    Candidates are the (at most ``most``) primitives whose box is big next to the
+    box of everything (:func:`raytracer.accel.big_primitives`, over all shapes at
+    once); the rest of the scene is the box of ``points`` and every other
+    primitive; a candidate exact sphere whose radius is ``WALL_RATIO`` times that
+    box's largest side is a wall.
+
+    Parameters
+    ----------
+    shapes : list of Shape
+        Every shape of the world.
+    points : (K, 3) float
+        Points the rest of the scene must hold as well (the eye, point lights).
+    most : int
+        The most candidates there may be (else there are none).
+
+    Returns
+    -------
+    (W,) intp
+    """
+    if not shapes:  # nothing to draw
+        return np.zeros(0, dtype=np.intp)
+    boxes = [shape.bounds() for shape in shapes]
+    lo = np.concatenate([box[0] for box in boxes])
+    hi = np.concatenate([box[1] for box in boxes])
+    ids = np.concatenate([shape.ids for shape in shapes])
+    big = ids[big_primitives(lo, hi, most)]
+    rest = ~np.isin(ids, big)
+    rest_lo = np.concatenate([lo[rest], points]).min(axis=0)
+    rest_hi = np.concatenate([hi[rest], points]).max(axis=0)
+    size = float((rest_hi - rest_lo).max())
+    walls = []
+    for shape in shapes:
+        if shape.exact_spheres:
+            _, radius = shape.bounding_spheres()
+            walls.append(shape.ids[np.isin(shape.ids, big) & (radius > WALL_RATIO * size)])
+    return np.concatenate(walls) if walls else np.zeros(0, dtype=np.intp)

@@ -1,8 +1,8 @@
 """The film: samples to pixels (box filter), pixels to 8-bit values.
 
 A tile's samples form a sub-pixel image of ``(h k) x (w k)``; each pixel is the
-plain mean of its ``k x k`` block (SPEC.md section 2). Encoding follows the
-course: no gamma, ``round(clip(c, 0, 1) * 255)`` (SPEC.md section 4).
+plain mean of its ``k x k`` block (docs/contract.md section 2). Encoding follows the
+course: no gamma, ``round(clip(c, 0, 1) * 255)`` (docs/contract.md section 4).
 """
 
 from __future__ import annotations

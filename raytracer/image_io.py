@@ -1,6 +1,6 @@
 """Writing images: 8-bit PNG, JPEG and PPM, or the float image as ``.npy``.
 
-The format follows the file name's extension (SPEC.md section 4). Files are
+The format follows the file name's extension (docs/contract.md section 4). Files are
 written to a temporary file beside the target and renamed over it only when
 complete, so a failed or interrupted render never leaves a half-written file
 and never clobbers an existing one.
@@ -46,7 +46,7 @@ def prepare_writer(path: str | Path) -> None:
     """Import what writing ``path`` will need, so that the write itself is quick.
 
     Writes a 1x1 image of the same format to memory: the first write through
-    imageio imports Pillow and picks a plugin, which costs about 30 ms once.
+    imageio imports Pillow and picks a plugin, a cost paid once.
     """
     import io
 
@@ -97,10 +97,10 @@ def png_bytes(rgb: NDArray) -> bytes:
 
     Every scanline uses the *Up* filter (each byte minus the one above it), which
     suits renders' smooth gradients, and zlib at level 1. Written here rather
-    than through imageio: importing imageio and Pillow takes 40-60 ms, a tenth
-    of a small render's whole run, and this is a few lines of the standard
-    library (measured on a 512x512 render: 8 ms and 259 kB, against Pillow's
-    39 ms and 262 kB at level 1).
+    than through imageio: importing imageio and Pillow is a noticeable share of
+    a small render's whole run, and this is a few lines of the standard library,
+    quicker than Pillow's encoder and about as small at level 1 (see
+    docs/performance.md).
 
     Parameters
     ----------

@@ -6,8 +6,8 @@ directions around the light, each listing the primitives that a ray leaving the
 light through it may meet, with the distance at which each one begins. The
 tracer casts point-light shadow rays *from* the light (integrator.py), so a ray
 looks up its cell and tests only the listed primitives that begin before its
-segment ends: no traversal, no sort. In ``scene5``, where the light hangs inside
-the helix, that is under one test per ray, against about three box tests of a
+segment ends: no traversal, no sort. In a room whose light hangs inside a helix
+of spheres, that is under one test per ray, against about three box tests of a
 BVH traversal.
 
 A primitive is listed in every cell its bounding sphere's cone of directions,
@@ -38,16 +38,16 @@ CELLS = 32
 # Cells along a side of a parallel buffer's grid.
 PLANE_CELLS = 128
 # A ray whose cell lists more primitives than this is left to the BVH: a pair
-# test costs about what a traversal's two box tests cost (measured here), and a
-# traversal of these trees takes about three to five. The spheres of a dense
+# test costs about what a traversal's two box tests cost, and a traversal of
+# these trees takes about three to five. The spheres of a dense
 # cloud fill a few cells with a hundred each, and their rays go to the tree;
 # the rest of the cube stays cheap.
 LONG_LIST = 4
 # Above this many listed primitives per cell on average (a mesh seen from
 # nearby), building the lists is not worth it: no buffer is built. Nor is it
 # when most entries fall in long cells: shadow rays go where the primitives
-# are, so most would go to the tree anyway (a cloud of spheres: 84-99% of the
-# entries of scene3 and the spheres-N benchmarks; 11% in scene5).
+# are, so most would go to the tree anyway (in a cloud of spheres, 84-99% of
+# the entries; in a room lit from inside a helix of spheres, 11%).
 MAX_MEAN_LIST = 8.0
 MAX_LONG_SHARE = 0.5
 # Margins: the bounding spheres grow by this fraction of the scene's size, and

@@ -2,15 +2,15 @@
 
 For every light and every point the shading needs the unit direction to the
 light ``l``, the intensity ``I`` there, and how far a shadow ray must look
-(SPEC.md section 3):
+(docs/contract.md section 3):
 
 * directional: ``l = -direction``, ``I = colour``, shadow rays to any distance;
 * point: ``l = (L - p) / dist``, ``I = colour / (dist + deaddistance)^falloff``,
   shadow rays up to the light but not onto it.
 
-Spawned rays leave the surface from an origin moved off it by the hit point's
-error band (:func:`offset_origin`); that, not a fixed epsilon, is what keeps
-them from hitting the surface they leave (ROBUSTNESS.md section 3.4).
+Shadow rays of a directional light leave the surface from an origin moved off it
+by the hit point's error band (:meth:`raytracer.hits.SurfaceHits.spawn`); that,
+not a fixed epsilon, is what keeps them from hitting the surface they leave.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from raytracer import vecmath
 
 # A point light's attenuation is capped here. It is reached only within a hair of
 # the light, e.g. dist + deaddistance < 1e-9 at falloff 2, where the formula heads
-# for infinity; the cap keeps every sum finite in float32 output (ROBUSTNESS.md HC14).
+# for infinity; the cap keeps every sum finite in float32 output (docs/robustness.md HC14).
 MAX_ATTENUATION = 2.0**64
 
 # Shadow rays of a point light keep this many units of rounding (relative to the
@@ -124,31 +124,3 @@ def point(
     return LightSample(
         to_light=to_light, intensity=intensity, distance=dist, position=light, margin=margin
     )
-
-
-def offset_origin(point: NDArray, normal: NDArray, band: NDArray) -> NDArray:
-    """Move points off their surface to the side ``normal`` points to.
-
-    Parameters
-    ----------
-    point : (3, N) float
-        Surface points.
-    normal : (3, N) float
-        Unit geometric normals on the side the new rays leave from.
-    band : (N,) float
-        Each point's error band (:class:`raytracer.shapes.Surface`).
-
-    Returns
-    -------
-    (3, N) float
-        ``point + band * normal``.
-
-    Notes
-    -----
-    pbrt-v4's ``OffsetRayOrigin`` also rounds each coordinate one float further
-    out, so that the addition's own rounding (at most ``u |p_i|`` per component)
-    cannot land the origin back inside the error box. Here every primitive's band
-    is twice its error bound, and each bound already holds at least
-    ``gamma_3 sum_i |n_i| |p_i|``, so the spare half covers that rounding.
-    """
-    return point + band * normal

@@ -9,14 +9,15 @@ exactly zero, so skipping never changes the image:
   is a directional or point light that is not black;
 * ``directional`` / ``point`` light passes (with their shadow rays): lights of
   that kind that are not black exist, and some material has ``ml > 0`` or ``ms > 0``;
-* ``falloff``: some active point light has ``falloff != 0`` (else no power);
-* ``bounce``: the depth limit is above 0 and some material has ``mr > 0``;
-* ``reduce``: more than one sample per pixel (else the samples are the pixels).
+* ``depth``: the bounce limit, 0 (no bounce pass) unless the settings allow
+  bounces and some material has ``mr > 0``.
 
 The same rule applies ray by ray inside the passes (no shadow ray where
 ``n.l <= 0`` or for a material with ``ml = ms = 0``; a bounce only from hits with
-``mr > 0``). ``force_all`` turns every pass on and every ray-level rule off (an
-*exhaustive* plan), for measuring what the plan saves; the image is the same.
+``mr > 0``). The setting ``exhaustive`` turns every pass on and every ray-level
+rule off, for measuring what the plan saves; the image is the same.
+
+Every field is a branch the integrator takes; nothing here is only a label.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer.settings import RenderSettings
 from raytracer.world import World
 
 
@@ -35,12 +37,12 @@ class Plan:
 
     Attributes
     ----------
-    ambient, diffuse, specular, falloff, bounce, reduce : bool
-        See the module docstring.
+    ambient, diffuse, specular : bool
+        Whether the term is computed at all (see the module docstring).
     directional, point : tuple of int
         The lights of each kind that get a pass (black lights are dropped).
     depth : int
-        Bounce limit in effect (0 when ``bounce`` is off).
+        Bounce limit in effect (0: no bounce pass).
     exhaustive : bool
         Also skip nothing ray by ray: shadow rays from every hit to every light,
         bounces from every hit (with weight 0 where ``mr = 0``).
@@ -51,11 +53,7 @@ class Plan:
     specular: bool
     directional: tuple[int, ...]
     point: tuple[int, ...]
-    falloff: bool
-    bounce: bool
-    reduce: bool
     depth: int
-    meshes: bool = False
     exhaustive: bool = False
 
     @property
@@ -72,6 +70,8 @@ class Plan:
                     names.append(f"{f.name}_shadows")
             elif value:
                 names.append(f.name)
+        if self.depth:
+            names.append("bounce")
         return names
 
     def __str__(self) -> str:
@@ -79,32 +79,31 @@ class Plan:
         return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
 
 
-def make_plan(world: World, *, spp: int, depth: int, force_all: bool = False) -> Plan:
+def make_plan(world: World, settings: RenderSettings) -> Plan:
     """Decide the passes for a world and the render settings.
 
     Parameters
     ----------
     world : World
-    spp : int
-        Samples per pixel.
-    depth : int
-        Bounce limit.
-    force_all : bool
-        Run every pass and every light whatever the scene (the benchmark's
-        baseline); the image is the same.
+    settings : RenderSettings
+        Its ``depth`` is the bounce limit; with ``exhaustive`` every pass and every
+        light run whatever the scene (the benchmark's baseline); the image is the
+        same.
 
     Examples
     --------
     >>> from raytracer.scene import parse_scene
     >>> from raytracer.world import flatten
+    >>> from raytracer.settings import RenderSettings
     >>> w = flatten(parse_scene('''(Material m (color 1 1 1) (ma 1))
     ...   (Sphere s (material m)) (Light a (type 0) (color 1 1 1)) (Camera c)
     ...   (G g (I c1 c) (I a1 a) (I s1 s (T 0 0 5))) (Render g)'''))
-    >>> make_plan(w, spp=1, depth=3).effects
+    >>> make_plan(w, RenderSettings()).effects
     ['camera', 'ambient']
     """
     m, lights = world.materials, world.lights
-    has_geometry = world.spheres.count + world.triangles.count > 0
+    depth = settings.depth
+    has_geometry = world.primitive_count > 0
     used = _used_materials(world)
 
     def some(column: NDArray) -> bool:
@@ -114,18 +113,14 @@ def make_plan(world: World, *, spp: int, depth: int, force_all: bool = False) ->
         int(i) for i in np.flatnonzero(np.any(lights.directional_color != 0, axis=1))
     )
     point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
-    if force_all:
+    if settings.exhaustive:
         return Plan(
             ambient=True,
             diffuse=True,
             specular=True,
             directional=tuple(range(len(lights.directional_color))),
             point=tuple(range(len(lights.point_color))),
-            falloff=True,
-            bounce=depth > 0,
-            reduce=True,
             depth=depth,
-            meshes=world.triangles.count > 0,
             exhaustive=True,
         )
     diffuse = some(m.ml) and bool(directional or point)
@@ -139,15 +134,11 @@ def make_plan(world: World, *, spp: int, depth: int, force_all: bool = False) ->
         specular=has_geometry and specular,
         directional=directional if lit else (),
         point=point,
-        falloff=bool(point) and bool(np.any(lights.point_falloff[list(point)] != 0)),
-        bounce=bounce,
-        reduce=spp > 1,
         depth=depth if bounce else 0,
-        meshes=world.triangles.count > 0,
     )
 
 
 def _used_materials(world: World) -> NDArray:
     """Ids of the materials some primitive actually uses."""
-    ids = np.concatenate([world.spheres.material, world.triangles.material])
+    ids = np.concatenate([shapes.material for shapes in world.shapes] or [np.zeros(0, np.intp)])
     return np.unique(ids).astype(np.intp)

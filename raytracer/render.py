@@ -16,16 +16,18 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
+from raytracer.aggregate import Aggregate
 from raytracer.camera import BLOCK, Tile
 from raytracer.errors import RenderWarning
-from raytracer.integrator import TERMS, Settings, render_tile
-from raytracer.intersect import Geometry
+from raytracer.integrator import TERMS, render_tile
 from raytracer.plan import Plan, make_plan
 from raytracer.scene.model import Scene
+from raytracer.settings import RenderSettings
 from raytracer.stats import Stats
 from raytracer.world import World, flatten
 
@@ -33,12 +35,12 @@ from raytracer.world import World, flatten
 DEFAULT_MEMORY = 256 * 2**20
 # Bytes a sample ray needs while its tile renders: ray state, hit and surface
 # arrays, shading temporaries and BVH candidate lists (measured peak / rays,
-# see raytracer.bench).
+# see benchmarks/bench.py).
 BYTES_PER_RAY = 1200
 # Fewer rays than this per tile and the per-pass overhead of NumPy calls shows.
 MIN_TILE_RAYS = 1 << 14
-# More than this and the arrays of one pass no longer stay in cache: 16k-64k rays
-# per pass ran fastest on this project's machines (DESIGN.md).
+# More than this and the arrays of one pass no longer stay in cache (see
+# docs/performance.md).
 MAX_TILE_RAYS = 1 << 15
 
 
@@ -55,16 +57,8 @@ class RenderResult:
 
 def render(
     scene: Scene | World | str | Path,
-    *,
-    size: tuple[int, int] = (512, 512),
-    spp: int = 4,
-    depth: int = 3,
-    dtype: DTypeLike = np.float64,
-    jitter: bool = False,
-    seed: int = 0,
-    workers: int = 1,
-    memory: int | None = None,
-    progress: bool | None = False,
+    settings: RenderSettings | None = None,
+    **options: Any,
 ) -> NDArray:
     """Render a scene to a linear-colour image.
 
@@ -72,24 +66,11 @@ def render(
     ----------
     scene : Scene, World, str or Path
         A parsed scene (:func:`raytracer.load_scene`), its flattened world, or a path.
-    size : (int, int)
-        ``(width, height)`` in pixels.
-    spp : int
-        Samples per pixel; a perfect square, taken as a sqrt(spp) x sqrt(spp) grid.
-    depth : int
-        Most mirror bounces per camera ray (0: none).
-    dtype : {numpy.float64, numpy.float32}
-        Precision of the geometry and rays.
-    jitter : bool
-        Jitter samples inside their grid cells (deterministic for a given ``seed``).
-    seed : int
-        Seed of the jitter.
-    workers : int
-        Processes to render tiles in (1: this process).
-    memory : int or None
-        Bytes one tile may use while it renders; tiles are sized from it.
-    progress : bool or None
-        Show a progress bar on stderr (None: when stderr is a terminal).
+    settings : RenderSettings or None
+        The options (None: the defaults).
+    **options
+        Fields of :class:`~raytracer.settings.RenderSettings` to change, e.g.
+        ``size=(640, 480)``, ``spp=16``, ``depth=0``, ``workers=2``.
 
     Returns
     -------
@@ -106,21 +87,12 @@ def render(
     >>> image.shape, image[4, 4].tolist(), image[0, 0].tolist()
     ((8, 8, 3), [1.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     """
-    return render_full(
-        scene,
-        size=size,
-        spp=spp,
-        depth=depth,
-        dtype=dtype,
-        jitter=jitter,
-        seed=seed,
-        workers=workers,
-        memory=memory,
-        progress=progress,
-    ).image
+    return render_full(scene, settings, **options).image
 
 
-def render_terms(scene: Scene | World | str | Path, **options) -> dict[str, NDArray]:
+def render_terms(
+    scene: Scene | World | str | Path, settings: RenderSettings | None = None, **options: Any
+) -> dict[str, NDArray]:
     """Render and return each term of the Phong sum as its own image.
 
     Takes the same options as :func:`render`. The images are ``"ambient"``,
@@ -129,52 +101,43 @@ def render_terms(scene: Scene | World | str | Path, **options) -> dict[str, NDAr
     ``"beauty"``, their sum: the image :func:`render` returns, up to the rounding
     of adding the terms in another order (about 1e-16).
     """
-    return render_full(scene, terms=True, **options).terms
+    return render_full(scene, settings, terms=True, **options).terms
 
 
 def render_full(
     scene: Scene | World | str | Path,
+    settings: RenderSettings | None = None,
     *,
-    size: tuple[int, int] = (512, 512),
-    spp: int = 4,
-    depth: int = 3,
-    dtype: DTypeLike = np.float64,
-    jitter: bool = False,
-    seed: int = 0,
-    workers: int = 1,
-    memory: int | None = None,
-    progress: bool | None = False,
     terms: bool = False,
-    accelerate: bool | None = None,
-    force_all: bool = False,
+    **options: Any,
 ) -> RenderResult:
     """:func:`render`, returning the plan, the ray counts and the timings too.
 
-    Extra parameters
-    ----------------
+    Parameters
+    ----------
+    scene : Scene, World, str or Path
+    settings : RenderSettings or None
     terms : bool
         Also keep the per-term images (see :func:`render_terms`).
-    accelerate : bool or None
-        BVH for large primitive kinds (None), always (True) or never (False).
-    force_all : bool
-        Run every pass whatever the scene needs (for measuring the plan).
+    **options
+        Fields of :class:`~raytracer.settings.RenderSettings` to change.
     """
     started = time.perf_counter()
-    settings = make_settings(size=size, spp=spp, depth=depth, dtype=dtype, jitter=jitter, seed=seed)
+    settings = RenderSettings.of(settings, **options)
     world = as_world(scene).astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
-    plan = make_plan(world, spp=settings.spp, depth=settings.depth, force_all=force_all)
-    tiles = tile_grid(settings, memory=memory, workers=workers)
+    plan = make_plan(world, settings)
+    tiles = tile_grid(settings)
 
     image = np.zeros((settings.height, settings.width, 3))
     term_images = {name: np.zeros_like(image) for name in TERMS} if terms else None
     stats = Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
-        geometry = Geometry(world, accelerate=accelerate)
-    job = _Job(world, geometry, plan, settings, terms)
-    for tile, images, tile_stats in _run(job, tiles, workers, progress):
+        aggregate = Aggregate(world, accelerate=settings.accelerate)
+    job = _Job(world, aggregate, plan, settings, terms)
+    for tile, images, tile_stats in _run(job, tiles, settings.workers, settings.progress):
         rows = slice(tile.y0, tile.y0 + tile.height)
         cols = slice(tile.x0, tile.x0 + tile.width)
         image[rows, cols] = images["beauty"]
@@ -185,24 +148,6 @@ def render_full(
     if term_images is not None:
         term_images["beauty"] = image
     return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
-
-
-def make_settings(
-    *, size=(512, 512), spp=4, depth=3, dtype=np.float64, jitter=False, seed=0
-) -> Settings:
-    """Check the options and build :class:`Settings`; ValueError says what is wrong."""
-    width, height = (int(v) for v in size)
-    if width < 1 or height < 1:
-        raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
-    k = math.isqrt(int(spp))
-    if spp < 1 or k * k != spp:
-        raise ValueError(f"spp must be a perfect square (1, 4, 9, 16, ...), got {spp}")
-    if depth < 0:
-        raise ValueError(f"depth must not be negative, got {depth}")
-    dtype = np.dtype(dtype)
-    if dtype not in (np.float32, np.float64):
-        raise ValueError(f"dtype must be float32 or float64, got {dtype}")
-    return Settings(width, height, k, int(depth), dtype, bool(jitter), int(seed))
 
 
 def as_world(scene: Scene | World | str | Path) -> World:
@@ -219,13 +164,13 @@ def as_world(scene: Scene | World | str | Path) -> World:
 def warn_if_float32_unsafe(world: World) -> None:
     """Warn when float32 cannot resolve the scene's smallest features at its scale.
 
-    The rule of ROBUSTNESS.md B10: float32 is safe while
+    The rule of docs/robustness.md B10: float32 is safe while
     ``u * max|coordinate| <= 1e-4 * smallest feature`` (u = 2^-24), i.e. while
     rounding of positions stays well below the size of the smallest object.
     """
     u = float(np.finfo(np.float32).eps) / 2
     scale = world.coordinate_scale()
-    feature = _smallest_feature(world)
+    feature = world.smallest_feature()
     if feature > 0 and u * scale > 1e-4 * feature:
         warnings.warn(
             f"{world.source}: float32 cannot resolve this scene: coordinates reach "
@@ -236,19 +181,7 @@ def warn_if_float32_unsafe(world: World) -> None:
         )
 
 
-def _smallest_feature(world: World) -> float:
-    sizes = []
-    if world.spheres.count:
-        linear = world.spheres.world_from_object[:, :, :3].astype(np.float64)
-        sizes.append(np.linalg.svd(linear, compute_uv=False)[:, -1].min())
-    if world.triangles.count:
-        v = world.triangles.vertices.astype(np.float64)
-        edges = np.linalg.norm(v - np.roll(v, 1, axis=1), axis=2).max(axis=1)
-        sizes.append(edges[edges > 0].min(initial=np.inf))
-    return float(min(sizes, default=0.0))
-
-
-def tile_grid(settings: Settings, *, memory: int | None = None, workers: int = 1) -> list[Tile]:
+def tile_grid(settings: RenderSettings) -> list[Tile]:
     """Cut the image into tiles that fit the memory budget.
 
     A tile holds at most ``memory / BYTES_PER_RAY`` sample rays, and there are at
@@ -256,14 +189,15 @@ def tile_grid(settings: Settings, *, memory: int | None = None, workers: int = 1
     does not leave the other workers idle). Tiles are squares of a multiple of
     ``BLOCK`` sub-pixels where possible, in row-major order.
     """
-    budget = DEFAULT_MEMORY if memory is None else int(memory)
+    budget = DEFAULT_MEMORY if settings.memory is None else settings.memory
+    workers = settings.workers
     spp = settings.spp
     total = settings.width * settings.height * spp
     rays = max(MIN_TILE_RAYS, min(MAX_TILE_RAYS, budget // BYTES_PER_RAY))
     if workers > 1:
         rays = min(rays, max(MIN_TILE_RAYS, total // (4 * workers)))
     side = max(1, math.isqrt(max(1, rays // spp)))
-    step = max(1, BLOCK // settings.samples)
+    step = max(1, BLOCK // settings.samples_per_edge)
     if side > step:
         side -= side % step
     tw, th = min(side, settings.width), min(side, settings.height)
@@ -283,9 +217,9 @@ class _Job:
     """Everything a worker needs to render tiles."""
 
     world: World
-    geometry: Geometry
+    aggregate: Aggregate
     plan: Plan
-    settings: Settings
+    settings: RenderSettings
     terms: bool
 
 
@@ -300,7 +234,7 @@ def _render_one(tile: Tile):
     job = _worker_state["job"]
     stats = Stats()
     images = render_tile(
-        job.world, job.geometry, job.plan, job.settings, tile, terms=job.terms, stats=stats
+        job.world, job.aggregate, job.plan, job.settings, tile, terms=job.terms, stats=stats
     )
     return tile, images, stats
 
@@ -332,7 +266,7 @@ def _progress_bar(total: int, progress: bool | None):
         progress = sys.stderr.isatty()
     if not progress:
         return _NoBar()
-    from tqdm.auto import tqdm  # imported only when shown: it costs 35 ms
+    from tqdm.auto import tqdm  # imported only when shown: it is slow to import
 
     return tqdm(
         total=total,

@@ -1,17 +1,20 @@
-"""The assignment's Phong variant, one function per term (SPEC.md section 3).
+"""The assignment's Phong variant, one function per term (docs/contract.md section 3).
 
     colour = ma C A  +  sum over lights [ ml C I max(n.l, 0)  +  ms S I max(-r.u, 0)^msp ]
     S = msm C + (1 - msm) (1, 1, 1),     r = -l + 2 (l.n) n
 
 The renderer calls exactly these functions, and so do the notebooks, so a
 picture of one term is the term the renderer adds. Vectors are component-major,
-shape ``(3, ...)`` (a whole batch ``(3, N)`` or an image ``(3, H, W)``);
+shape ``(3, ...)`` (a whole batch ``(3, N)`` or an image ``(3, H, W)``), as
+everywhere in the public API (:func:`raytracer.cast_rays` returns its normals so);
 per-point scalars have the trailing shape ``(...)``. Every function broadcasts,
-so a light's colour may be ``(3, 1)`` for the whole batch.
+so a light's colour may be ``(3, 1)`` for the whole batch. The geometry comes
+first, by position; the material's coefficients and the light's colours are
+keyword-only, named as in the scene file (``ma``, ``ml``, ``ms``, ``msm``, ``msp``).
 
 Where a light is below the horizon (``n.l <= 0``) or in shadow, the caller does
 not call the per-light terms at all; the clamps below still keep every term
-finite and within ``[0, coefficient x I]`` for any input (ROBUSTNESS.md B9).
+finite and within ``[0, coefficient x I]`` for any input (docs/robustness.md B9).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from numpy.typing import NDArray
 from raytracer import vecmath
 
 
-def ambient(color: NDArray, ma: NDArray, light: NDArray) -> NDArray:
+def ambient(color: NDArray, *, ma: NDArray, ambient_light: NDArray) -> NDArray:
     """The ambient term ``ma C A``.
 
     Parameters
@@ -31,7 +34,7 @@ def ambient(color: NDArray, ma: NDArray, light: NDArray) -> NDArray:
         Object colour C.
     ma : (...) float
         Ambient coefficient.
-    light : (3, ...) or (3, 1) float
+    ambient_light : (3, ...) or (3, 1) float
         A, the sum of the ambient lights' colours.
 
     Returns
@@ -40,25 +43,26 @@ def ambient(color: NDArray, ma: NDArray, light: NDArray) -> NDArray:
 
     Examples
     --------
-    >>> ambient(np.array([[0.5], [1.0], [0.0]]), np.array([0.2]), np.ones((3, 1))).ravel().tolist()
+    >>> c = np.array([[0.5], [1.0], [0.0]])
+    >>> ambient(c, ma=np.array([0.2]), ambient_light=np.ones((3, 1))).ravel().tolist()
     [0.1, 0.2, 0.0]
     """
-    return ma * color * light
+    return ma * color * ambient_light
 
 
-def lambert(color: NDArray, ml: NDArray, intensity: NDArray, cos_nl: NDArray) -> NDArray:
+def lambert(color: NDArray, cos_nl: NDArray, *, ml: NDArray, intensity: NDArray) -> NDArray:
     """The Lambertian term ``ml C I max(n.l, 0)``.
 
     Parameters
     ----------
     color : (3, ...) float
         Object colour C.
+    cos_nl : (...) float
+        ``n.l``, the cosine between the normal and the direction to the light.
     ml : (...) float
         Lambertian coefficient.
     intensity : (3, ...) float
         The light's intensity I at the point (after falloff).
-    cos_nl : (...) float
-        ``n.l``, the cosine between the normal and the direction to the light.
 
     Returns
     -------
@@ -66,18 +70,19 @@ def lambert(color: NDArray, ml: NDArray, intensity: NDArray, cos_nl: NDArray) ->
 
     Examples
     --------
-    >>> lambert(np.ones((3, 1)), np.array([0.5]), np.full((3, 1), 2.0), np.array([0.5]))[0]
+    >>> c, cos_nl = np.ones((3, 1)), np.array([0.5])
+    >>> lambert(c, cos_nl, ml=np.array([0.5]), intensity=np.full((3, 1), 2.0))[0]
     array([0.5])
     """
     return ml * color * intensity * np.clip(cos_nl, 0.0, 1.0)
 
 
-def specular_color(color: NDArray, msm: NDArray) -> NDArray:
+def specular_color(color: NDArray, *, msm: NDArray) -> NDArray:
     """The highlight colour ``S = msm C + (1 - msm) (1, 1, 1)``: metals tint it.
 
     Examples
     --------
-    >>> specular_color(np.array([[1.0], [0.0], [0.0]]), np.array([0.25])).ravel().tolist()
+    >>> specular_color(np.array([[1.0], [0.0], [0.0]]), msm=np.array([0.25])).ravel().tolist()
     [1.0, 0.75, 0.75]
     """
     return msm * color + (1.0 - msm)
@@ -95,7 +100,7 @@ def mirror_direction(to_light: NDArray, normal: NDArray) -> NDArray:
     return 2.0 * vecmath.dot(to_light, normal) * normal - to_light
 
 
-def highlight(normal: NDArray, to_light: NDArray, view: NDArray, msp: NDArray) -> NDArray:
+def highlight(normal: NDArray, to_light: NDArray, view: NDArray, *, msp: NDArray) -> NDArray:
     """The highlight's shape, ``max(-r.u, 0)^msp``, without colour or intensity.
 
     Parameters
@@ -114,7 +119,7 @@ def highlight(normal: NDArray, to_light: NDArray, view: NDArray, msp: NDArray) -
     Notes
     -----
     The cosine is clamped to [0, 1] before the power: rounding can make it exceed
-    1 slightly, and ``(1 + 4e-16)^1e9`` is not 1 (ROBUSTNESS.md HC15).
+    1 slightly, and ``(1 + 4e-16)^1e9`` is not 1 (docs/robustness.md HC15).
     """
     cosine = np.clip(-vecmath.dot(mirror_direction(to_light, normal), view), 0.0, 1.0)
     # A huge exponent underflows to 0 off the peak: that is the right answer.
@@ -124,13 +129,14 @@ def highlight(normal: NDArray, to_light: NDArray, view: NDArray, msp: NDArray) -
 
 def specular(
     color: NDArray,
+    normal: NDArray,
+    to_light: NDArray,
+    view: NDArray,
+    *,
     ms: NDArray,
     msm: NDArray,
     msp: NDArray,
     intensity: NDArray,
-    normal: NDArray,
-    to_light: NDArray,
-    view: NDArray,
 ) -> NDArray:
     """The specular term ``ms S I max(-r.u, 0)^msp``.
 
@@ -138,12 +144,12 @@ def specular(
     ----------
     color : (3, ...) float
         Object colour C (tints the highlight by ``msm``).
+    normal, to_light, view : (3, ...) float
+        Unit normal n, unit direction to the light l, unit ray direction u.
     ms, msm, msp : (...) float
         Specular coefficient, metalness, exponent.
     intensity : (3, ...) float
         The light's intensity I at the point.
-    normal, to_light, view : (3, ...) float
-        Unit normal n, unit direction to the light l, unit ray direction u.
 
     Returns
     -------
@@ -154,17 +160,21 @@ def specular(
     A highlight seen straight along the mirror direction has its full strength:
 
     >>> n = np.array([[0.0], [0.0], [1.0]])
-    >>> term = specular(np.ones((3, 1)), np.array([0.5]), np.array([0.0]), np.array([50.0]),
-    ...                 np.ones((3, 1)), n, n, -n)
+    >>> term = specular(np.ones((3, 1)), n, n, -n, ms=np.array([0.5]), msm=np.array([0.0]),
+    ...                 msp=np.array([50.0]), intensity=np.ones((3, 1)))
     >>> term.ravel().tolist()
     [0.5, 0.5, 0.5]
     """
-    shape = highlight(normal, to_light, view, msp)
-    return ms * specular_color(color, msm) * intensity * shape
+    shape = highlight(normal, to_light, view, msp=msp)
+    return ms * specular_color(color, msm=msm) * intensity * shape
 
 
 def phong(
     color: NDArray,
+    normal: NDArray,
+    to_light: NDArray,
+    view: NDArray,
+    *,
     ma: NDArray,
     ml: NDArray,
     ms: NDArray,
@@ -172,26 +182,23 @@ def phong(
     msp: NDArray,
     ambient_light: NDArray,
     intensity: NDArray,
-    normal: NDArray,
-    to_light: NDArray,
-    view: NDArray,
 ) -> NDArray:
     """Ambient plus one unshadowed light: the three terms summed.
 
-    ``n.l <= 0`` gives the ambient term alone (SPEC.md: the light then contributes
+    ``n.l <= 0`` gives the ambient term alone (docs/contract.md: the light then contributes
     nothing, highlight included).
 
     Examples
     --------
     >>> n = np.array([[0.0], [0.0], [1.0]])
-    >>> c = phong(np.ones((3, 1)), 0.1, 0.5, 0.5, 0.0, 50.0, np.ones((3, 1)),
-    ...           np.ones((3, 1)), n, n, -n)
+    >>> c = phong(np.ones((3, 1)), n, n, -n, ma=0.1, ml=0.5, ms=0.5, msm=0.0, msp=50.0,
+    ...           ambient_light=np.ones((3, 1)), intensity=np.ones((3, 1)))
     >>> c.ravel().tolist()
     [1.1, 1.1, 1.1]
     """
     cos_nl = vecmath.dot(normal, to_light)
     lit = cos_nl > 0
-    direct = lambert(color, ml, intensity, cos_nl) + specular(
-        color, ms, msm, msp, intensity, normal, to_light, view
+    direct = lambert(color, cos_nl, ml=ml, intensity=intensity) + specular(
+        color, normal, to_light, view, ms=ms, msm=msm, msp=msp, intensity=intensity
     )
-    return ambient(color, ma, ambient_light) + np.where(lit, direct, 0.0)
+    return ambient(color, ma=ma, ambient_light=ambient_light) + np.where(lit, direct, 0.0)

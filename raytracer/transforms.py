@@ -1,4 +1,4 @@
-"""4x4 matrices for the scene format's instance transforms (SPEC.md section 1).
+"""4x4 matrices for the scene format's instance transforms (docs/contract.md section 1).
 
 Points are column vectors: ``M @ [x, y, z, 1]``. An instance lists its transforms
 in the order they act, so ``(S 2 2 2) (T 1 0 0)`` becomes ``T @ S``: scale first,

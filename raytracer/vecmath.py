@@ -3,8 +3,8 @@
 The renderer keeps every batch of vectors component-major, ``v[0]`` the x
 components of all of them, ``v[1]`` the y and so on: each component is then one
 contiguous array, and the arithmetic below is a handful of whole-array ufunc calls
-(measured 2.5x faster than ``(N, 3)`` with ``einsum`` on this project's machines,
-DESIGN.md). A ``(3, 1)`` array stands for one vector shared by the whole batch.
+(faster than ``(N, 3)`` with ``einsum``; see docs/performance.md). A ``(3, 1)``
+array stands for one vector shared by the whole batch.
 
 Also here, because several passes share them: :func:`ranges` (runs of indices,
 for expanding lists of pairs) and :func:`cube_cell` (binning directions on a
@@ -21,7 +21,7 @@ def columns(v: NDArray, idx) -> NDArray:
     """Columns ``idx`` (an index array or a slice) of a ``(3, N)`` array.
 
     ``v.take(idx, axis=1)`` rather than ``v[:, idx]``: for index arrays NumPy's
-    ``take`` ran 4.7x faster here (2 ns against 9 ns a column).
+    ``take`` is several times faster (see docs/performance.md).
 
     Examples
     --------
@@ -34,7 +34,7 @@ def columns(v: NDArray, idx) -> NDArray:
 
 
 def add_columns(v: NDArray, idx: NDArray, values: NDArray) -> None:
-    """``v[:, idx] += values`` for unique ``idx``, row by row (6x faster than 2-D indexing)."""
+    """``v[:, idx] += values`` for unique ``idx``, row by row (faster than 2-D indexing)."""
     for row, add in zip(v, np.broadcast_to(values, (3, len(idx))), strict=True):
         np.add.at(row, idx, add)
 
@@ -181,7 +181,7 @@ def cube_cell(directions: NDArray, size: int) -> NDArray:
     x, y, z = directions
     size_x, size_y, size_z = np.abs(x), np.abs(y), np.abs(z)
     # The first largest component, by comparisons: argmax along the first axis
-    # of a (3, N) array ran four times slower here.
+    # of a (3, N) array was several times slower.
     on_x = (size_x >= size_y) & (size_x >= size_z)
     on_z = ~on_x & (size_z > size_y)
     face = np.where(on_x, 0, np.where(on_z, 2, 1))

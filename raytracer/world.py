@@ -1,15 +1,15 @@
 """Flatten a scene model into world arrays: the only thing the renderer sees.
 
 The instance graph is walked once (depth first, in file order) with the composed
-matrix of every instance. What comes out is structure-of-arrays per kind:
+matrix of every instance. What comes out is structure-of-arrays:
 
-* spheres: ``world_from_object (S, 3, 4)`` and ``object_from_world (S, 3, 4)``
-  for the unit sphere (the radius is folded into the matrix), ``material (S,)``;
-* triangles: world-space vertices ``(T, 3, 3)`` (see :mod:`raytracer.shapes.triangles`);
+* one :class:`~raytracer.shapes.base.ShapeSet` per primitive kind that the scene
+  uses, built by the kind's own collector (:mod:`raytracer.shapes.registry`):
+  the world never names a kind;
 * materials as columns indexed by material id;
 * lights per kind; the camera's eye and viewport corners.
 
-Matrices are composed in full 4x4 form (parent x child, as SPEC.md says) and then
+Matrices are composed in full 4x4 form (parent x child, as docs/contract.md says) and then
 used as affine maps: only their top three rows act on points and vectors.
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
@@ -25,6 +26,8 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer import transforms
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.scene import model
+from raytracer.shapes import registry
+from raytracer.shapes.base import ShapeSet
 
 # The largest number of primitives a scene may expand to. Nested groups multiply
 # (ten instances of a group of ten instances of ...), so a short hostile file could
@@ -33,78 +36,14 @@ MAX_PRIMITIVES = 20_000_000
 
 # Condition numbers of an instance's linear part above which it is refused, or
 # warned about: beyond ~1/(64 u) an inverse keeps no correct digits (u = 2^-53);
-# beyond ~1e-6 / u object-space points keep fewer than ~6 (ROBUSTNESS.md HC10).
+# beyond ~1e-6 / u object-space points keep fewer than ~6 (docs/robustness.md HC10).
 _SINGULAR_CONDITION = 1.0 / (64 * np.finfo(np.float64).eps / 2)
 _WARN_CONDITION = 1e-6 / (np.finfo(np.float64).eps / 2)
 
 
 @dataclass(frozen=True)
-class SphereSet:
-    """Every sphere instance, as a unit sphere under an affine map.
-
-    Attributes
-    ----------
-    world_from_object : (S, 3, 4) float
-        Top rows of the matrix taking the unit sphere to the instance.
-    object_from_world : (S, 3, 4) float
-        Its inverse (top rows).
-    material : (S,) intp
-        Material id of each sphere.
-    """
-
-    world_from_object: NDArray
-    object_from_world: NDArray
-    material: NDArray
-
-    @property
-    def count(self) -> int:
-        """Number of spheres."""
-        return len(self.material)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight axis-aligned boxes, ``(lo, hi)``, each ``(S, 3)``.
-
-        Notes
-        -----
-        The image of the unit sphere under ``x -> L x + c`` has half extent
-        ``|row_i(L)|`` along axis i: the support function of an ellipsoid.
-        """
-        centre = self.world_from_object[:, :, 3]
-        half = np.sqrt(np.sum(self.world_from_object[:, :, :3] ** 2, axis=2))
-        return centre - half, centre + half
-
-
-@dataclass(frozen=True)
-class TriangleSet:
-    """Every triangle of every mesh instance, in world space.
-
-    Attributes
-    ----------
-    vertices : (T, 3, 3) float
-        ``vertices[i, k]`` is corner k of triangle i.
-    material : (T,) intp
-        Material id of each triangle.
-    vertex_normals : (T, 3, 3) float or None
-        Averaged normals at the corners, for smooth shading; None for flat.
-    """
-
-    vertices: NDArray
-    material: NDArray
-    vertex_normals: NDArray | None = None
-
-    @property
-    def count(self) -> int:
-        """Number of triangles."""
-        return len(self.material)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Axis-aligned boxes, ``(lo, hi)``, each ``(T, 3)``."""
-        return self.vertices.min(axis=1), self.vertices.max(axis=1)
-
-
-@dataclass(frozen=True)
 class MaterialTable:
-    """Materials as columns, indexed by material id (SPEC.md section 3)."""
+    """Materials as columns, indexed by material id (docs/contract.md section 3)."""
 
     names: tuple[str, ...]
     color: NDArray  # (M, 3)
@@ -115,6 +54,7 @@ class MaterialTable:
     msm: NDArray  # (M,) metalness: how much the highlight takes the object colour
     mr: NDArray  # (M,) mirror reflectance
     mt: NDArray  # (M,) transmission (read, not rendered)
+    mtn: NDArray  # (M,) index of refraction (read, not rendered)
 
 
 @dataclass(frozen=True)
@@ -124,7 +64,7 @@ class LightSet:
     Attributes
     ----------
     ambient : (3,) float
-        Sum of all ambient light colours (SPEC.md: they add up to A).
+        Sum of all ambient light colours (docs/contract.md: they add up to A).
     directional_direction : (D, 3) float
         Unit direction each directional light travels in.
     directional_color : (D, 3) float
@@ -156,10 +96,23 @@ class CameraRig:
 
 @dataclass(frozen=True)
 class World:
-    """A scene as arrays: what every stage after flattening works on."""
+    """A scene as arrays: what every stage after flattening works on.
 
-    spheres: SphereSet
-    triangles: TriangleSet
+    Attributes
+    ----------
+    shapes : tuple of ShapeSet
+        The primitives of each kind the scene uses (an empty set may be left
+        out), in registration order; global primitive ids number them in that
+        order (the first set's primitives get ids ``0 .. count - 1``, the next
+        set's follow).
+    materials : MaterialTable
+    lights : LightSet
+    camera : CameraRig
+    source : str
+        The scene file, for messages.
+    """
+
+    shapes: tuple[ShapeSet, ...]
     materials: MaterialTable
     lights: LightSet
     camera: CameraRig
@@ -168,7 +121,29 @@ class World:
     @property
     def dtype(self) -> np.dtype:
         """The floating-point type of the geometry."""
-        return self.spheres.world_from_object.dtype
+        return self.camera.eye.dtype
+
+    @property
+    def primitive_count(self) -> int:
+        """Primitives of every kind."""
+        return sum(s.count for s in self.shapes)
+
+    def primitive_counts(self) -> dict[str, int]:
+        """Primitives per kind name, e.g. ``{"sphere": 5, "triangle": 6320}``."""
+        return {s.kind: s.count for s in self.shapes}
+
+    def of_kind(self, kind: str) -> ShapeSet | None:
+        """The set of primitives of kind ``kind`` (``"sphere"``, ...), None if there are none."""
+        return next((s for s in self.shapes if s.kind == kind), None)
+
+    def first_ids(self) -> list[int]:
+        """The global id of each set's first primitive."""
+        return [int(v) for v in np.cumsum([0] + [s.count for s in self.shapes])[:-1]]
+
+    def material_ids(self) -> NDArray:
+        """``(P,)`` material id of every primitive, by global id."""
+        parts = [s.material for s in self.shapes]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
 
     def astype(self, dtype: DTypeLike) -> World:
         """The same world with every float array in ``dtype``."""
@@ -183,8 +158,7 @@ class World:
 
         return replace(
             self,
-            spheres=cast(self.spheres),
-            triangles=cast(self.triangles),
+            shapes=tuple(s.astype(dtype) for s in self.shapes),
             materials=cast(self.materials),
             lights=cast(self.lights),
             camera=cast(self.camera),
@@ -193,14 +167,14 @@ class World:
     def coordinate_scale(self) -> float:
         """The largest absolute world coordinate of any geometry, light or the eye."""
         parts = [np.abs(self.camera.eye).max(initial=0.0)]
-        if self.spheres.count:
-            lo, hi = self.spheres.bounds()
-            parts.append(max(np.abs(lo).max(), np.abs(hi).max()))
-        if self.triangles.count:
-            parts.append(np.abs(self.triangles.vertices).max())
+        parts.extend(s.extent() for s in self.shapes)
         if len(self.lights.point_position):
             parts.append(np.abs(self.lights.point_position).max())
         return float(max(parts))
+
+    def smallest_feature(self) -> float:
+        """The size of the smallest detail of any primitive (0 with none)."""
+        return float(min((s.smallest_feature() for s in self.shapes), default=0.0))
 
 
 # --------------------------------------------------------------------------------------
@@ -213,16 +187,12 @@ class _Collector:
 
     scene: model.Scene
     material_ids: dict[str, int]
-    sphere_world: list = field(default_factory=list)
-    sphere_material: list = field(default_factory=list)
-    triangle_vertices: list = field(default_factory=list)
-    triangle_material: list = field(default_factory=list)
-    triangle_normals: list = field(default_factory=list)
+    # One collector per registered primitive kind, by kind name.
+    collectors: dict[str, Any]
     ambient: NDArray = field(default_factory=lambda: np.zeros(3))
     directional: list = field(default_factory=list)
     point: list = field(default_factory=list)
     camera: CameraRig | None = None
-    meshes: dict = field(default_factory=dict)
     warned: set = field(default_factory=set)
 
 
@@ -255,15 +225,17 @@ def flatten(scene: model.Scene, *, smooth: bool = False) -> World:
     root = defs[scene.render]
     _check_size(scene, root)
 
-    out = _Collector(scene, ids)
-    _walk(out, root, np.eye(4), smooth)
+    options = registry.FlattenOptions(smooth=smooth)
+    kinds = registry.kinds()
+    out = _Collector(scene, ids, {kind.name: kind.collector(options) for kind in kinds})
+    _walk(out, root, np.eye(4))
     if out.camera is None:
         raise SceneError(
             f"no camera is instanced in the rendered group '{root.name}'", scene.render_where
         )
+    sets = (out.collectors[kind.name].finish() for kind in kinds)
     return World(
-        spheres=_sphere_set(out),
-        triangles=_triangle_set(out, smooth),
+        shapes=tuple(s for s in sets if s.count),
         materials=table,
         lights=_light_set(out),
         camera=out.camera,
@@ -298,7 +270,7 @@ def _check_size(scene: model.Scene, root: model.Group) -> None:
     size(root.name)
 
 
-def _walk(out: _Collector, group: model.Group, parent: NDArray, smooth: bool) -> None:
+def _walk(out: _Collector, group: model.Group, parent: NDArray) -> None:
     """Visit every instance below ``group`` depth first, in file order.
 
     An explicit stack instead of recursion: a hostile file may nest groups
@@ -312,15 +284,12 @@ def _walk(out: _Collector, group: model.Group, parent: NDArray, smooth: bool) ->
         m = outer @ transforms.compose(inst.transforms)
         if not np.isfinite(m).all():
             raise SceneError(f"the transform of instance '{inst.name}' overflows", inst.where)
+        kind = registry.for_definition(target)
         if isinstance(target, model.Group):
             stack.extend((child, m) for child in reversed(target.instances))
-        elif isinstance(target, model.Sphere):
-            _check_invertible(inst, m, "sphere")
-            out.sphere_world.append(m[:3] @ transforms.scale(*[target.radius] * 3))
-            out.sphere_material.append(out.material_ids[target.material])
-        elif isinstance(target, model.Mesh):
-            _check_invertible(inst, m, "mesh")
-            _add_mesh(out, target, inst, m, smooth)
+        elif kind is not None:
+            _check_invertible(inst, m, kind.noun.split(" ", 1)[-1])
+            out.collectors[kind.name].add(target, m, out.material_ids[target.material], inst)
         elif isinstance(target, model.Light):
             _add_light(out, target, inst, m)
         elif isinstance(target, model.Camera):
@@ -402,30 +371,6 @@ def _place_camera(camera: model.Camera, m: NDArray) -> CameraRig:
     )
 
 
-def _add_mesh(
-    out: _Collector, mesh: model.Mesh, inst: model.Instance, m: NDArray, smooth: bool
-) -> None:
-    from raytracer.scene.obj import read_obj  # meshes are optional work; import late
-
-    if mesh.name not in out.meshes:
-        out.meshes[mesh.name] = read_obj(mesh.path, where=mesh.where)
-    obj = out.meshes[mesh.name]
-    # Transform each vertex once and index it by face: triangles that share a
-    # corner then share its bits, which watertight intersection relies on.
-    vertices = obj.vertices @ m[:3, :3].T + m[:3, 3]
-    out.triangle_vertices.append(vertices[obj.faces])
-    out.triangle_material.append(
-        np.full(len(obj.faces), out.material_ids[mesh.material], dtype=np.intp)
-    )
-    if smooth:
-        # Normals are covectors: they map by the inverse transpose, then are made
-        # unit again, so a non-uniform scale does not skew the interpolation.
-        normals = obj.vertex_normals() @ np.linalg.inv(m[:3, :3])
-        length = np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-        out.triangle_normals.append(normals[obj.faces])
-
-
 def _material_table(materials: list[model.Material]) -> MaterialTable:
     def column(attr: str) -> NDArray:
         return np.array([getattr(m, attr) for m in materials], dtype=np.float64)
@@ -440,32 +385,7 @@ def _material_table(materials: list[model.Material]) -> MaterialTable:
         msm=column("msm"),
         mr=column("mr"),
         mt=column("mt"),
-    )
-
-
-def _sphere_set(out: _Collector) -> SphereSet:
-    if not out.sphere_world:
-        empty = np.zeros((0, 3, 4))
-        return SphereSet(empty, empty.copy(), np.zeros(0, dtype=np.intp))
-    world = np.array(out.sphere_world)
-    linear_inv = np.linalg.inv(world[:, :, :3])
-    # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-    offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
-    return SphereSet(
-        world_from_object=world,
-        object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
-        material=np.array(out.sphere_material, dtype=np.intp),
-    )
-
-
-def _triangle_set(out: _Collector, smooth: bool) -> TriangleSet:
-    if not out.triangle_vertices:
-        return TriangleSet(np.zeros((0, 3, 3)), np.zeros(0, dtype=np.intp))
-    normals = np.concatenate(out.triangle_normals) if smooth else None
-    return TriangleSet(
-        vertices=np.concatenate(out.triangle_vertices),
-        material=np.concatenate(out.triangle_material),
-        vertex_normals=normals,
+        mtn=column("mtn"),
     )
 
 

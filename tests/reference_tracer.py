@@ -52,7 +52,13 @@ from raytracer.scene.model import (
 )
 from raytracer.scene.obj import read_obj
 
-__all__ = ["instance_matrix", "render_reference", "trace_reference", "transform_matrix"]
+__all__ = [
+    "SURFACES",
+    "instance_matrix",
+    "render_reference",
+    "trace_reference",
+    "transform_matrix",
+]
 
 _OFFSET = 1e-7  # spawn offset along the normal, relative to max(1, |p|)
 _TMIN = 1e-9  # smallest accepted hit distance, relative to max(1, |origin|)
@@ -176,6 +182,12 @@ def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material) -> _Mesh:
     return _Mesh(v0[keep], e1[keep], e2[keep], normals, twice_area[keep], material)
 
 
+# Placement of primitive kinds registered from outside the package (a plugin's test
+# adds its own): definition type -> place(definition, world matrix, material) -> a
+# surface with ``nearest`` and ``normal`` as _Ball's.
+SURFACES: dict = {}
+
+
 @dataclass
 class _World:
     surfaces: list[_Ball | _Mesh]  # in placement order (it breaks ties)
@@ -203,6 +215,8 @@ def _build_world(scene: Scene) -> _World:
                 m = m @ np.diag([target.radius, target.radius, target.radius, 1.0])
                 inverse = np.linalg.inv(m[:3, :3])
                 world.surfaces.append(_Ball(inverse, m[:3, 3].copy(), defs[target.material]))
+            elif type(target) in SURFACES:
+                world.surfaces.append(SURFACES[type(target)](target, m, defs[target.material]))
             elif isinstance(target, Light):
                 place_light(target, m)
             elif isinstance(target, Camera):

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from raytracer.world import CameraRig, LightSet, MaterialTable, SphereSet, TriangleSet, World
+from raytracer.shapes.sphere_set import SphereSet
+from raytracer.world import CameraRig, LightSet, MaterialTable, World
 
 
 def make_world(world_from_object, dtype=np.float64) -> World:
@@ -19,11 +20,14 @@ def make_world(world_from_object, dtype=np.float64) -> World:
     offset = -np.einsum("sij,sj->si", linear_inv, w[:, :, 3])
     none3 = np.zeros((0, 3))
     world = World(
-        spheres=SphereSet(
-            w, np.concatenate([linear_inv, offset[:, :, None]], axis=2), np.zeros(len(w), np.intp)
+        shapes=(
+            SphereSet(
+                w,
+                np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+                np.zeros(len(w), np.intp),
+            ),
         ),
-        triangles=TriangleSet(np.zeros((0, 3, 3)), np.zeros(0, np.intp)),
-        materials=MaterialTable(("m",), np.ones((1, 3)), *[np.zeros(1)] * 7),
+        materials=MaterialTable(("m",), np.ones((1, 3)), *[np.zeros(1)] * 8),
         lights=LightSet(np.zeros(3), none3, none3, none3, none3, np.zeros(0), np.zeros(0)),
         camera=CameraRig(*[np.zeros(3)] * 5),
     )

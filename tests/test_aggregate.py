@@ -1,15 +1,15 @@
-"""The BVH answers exactly what brute force answers (ROBUSTNESS.md HC11, accel.py).
+"""The aggregate answers exactly what brute force answers (ROBUSTNESS.md HC11, aggregate.py).
 
 A box test may only let extra rays through, never lose one, so the primitive tests
 decide every hit either way and the BVH's ``(t, prim)`` must be *bitwise* those of brute
-force, ties included (the lowest id wins, intersect.py). Checked on random scenes of
+force, ties included (the lowest id wins, dense.py). Checked on random scenes of
 1..200 spheres, round and ellipsoidal, tiny and huge, overlapping, some coincident
 (exact ties), with random rays, axis-parallel rays with ``+0.0``/``-0.0`` components,
 near-zero components, and origins exactly on node-box faces (HC11), in float64 and
-float32.
+float32, for every choice of accelerators (``Aggregate(accelerate=True/None/False)``).
 
-``accel.traverse`` itself is checked against exact rational arithmetic: every
-``(ray, leaf)`` whose closed box the ray's segment meets must be reported.
+The BVH's own build and traversal (accel.py) are checked in ``test_accel.py``; the
+dense helpers (``chunks``, ``first_minimum``) here.
 
 Hypothesis draws the structure of each scene (size, mix, scales, segments) and a seed;
 the bulk (positions, directions) comes from a numpy generator with that seed.
@@ -17,8 +17,7 @@ the bulk (positions, directions) comes from a numpy generator with that seed.
 
 from __future__ import annotations
 
-import math
-from fractions import Fraction
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -26,9 +25,11 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 
-from raytracer import accel
-from raytracer.intersect import NO_HIT, Geometry
-from raytracer.shapes import kinds_of
+from raytracer import accel, dense
+from raytracer.aggregate import Aggregate, shapes_of
+from raytracer.hits import NO_HIT
+from raytracer.rays import Rays, ShadowBatch
+from raytracer.tree import SORT_MIN, Tree
 
 SCENES = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -69,9 +70,9 @@ def random_scene(rng, count, ellipsoid_share, radius_exp, spread_exp, duplicate_
     return np.array(maps)
 
 
-def node_boxes(geometry: Geometry):
-    """Every node box of every BVH in the geometry, ``(lo, hi)`` each ``(K, 3)``."""
-    boxes = [(p.bvh.lo, p.bvh.hi) for p in geometry.parts if p.bvh is not None]
+def node_boxes(aggregate: Aggregate):
+    """Every node box of every BVH in the aggregate, ``(lo, hi)`` each ``(K, 3)``."""
+    boxes = [(p.bvh.lo, p.bvh.hi) for p in aggregate.parts if p.tree]
     return np.concatenate([b[0] for b in boxes]), np.concatenate([b[1] for b in boxes])
 
 
@@ -117,14 +118,14 @@ def random_rays(rng, n, maps, boxes, dtype):
 
 def every_hit(world, o, d, t_min, t_max):
     """``(P, N)`` distances of every ray on every primitive, from the kernels alone."""
-    t_all = np.full((world.spheres.count, d.shape[1]), np.inf, dtype=d.dtype)
-    for kind in kinds_of(world):
-        t_all[kind.ids] = kind.intersect_all(o, d, t_min, t_max)
+    t_all = np.full((world.primitive_count, d.shape[1]), np.inf, dtype=d.dtype)
+    for shape in shapes_of(world):
+        t_all[shape.ids] = shape.intersect_all(o, d, t_min, t_max)
     return t_all
 
 
 def expected_closest(world, o, d, t_min, t_max):
-    """Brute force from the kernels, independently of Geometry: ``(t, prim)``.
+    """Brute force from the kernels, independently of the aggregate: ``(t, prim)``.
 
     Every ray against every primitive; the smallest t, and on a tie the lowest id.
     """
@@ -181,24 +182,26 @@ def make_segments(rng, kind, n, dtype):
 def test_bvh_equals_brute_force(
     count, ellipsoid_share, radius_exp, spread_exp, duplicate_share, segment, dtype, seed
 ):
-    """``closest`` gives the very same ``t`` and ``prim`` with and without the BVH.
+    """``intersect_closest`` gives the very same ``t`` and ``prim`` with and without the BVH.
 
     ``accelerate=True`` (BVH for everything), ``None`` (the default: big spheres tested
     densely beside the tree) and ``False`` (brute force) all equal an independent brute
-    force over the kernels, ties to the lowest id; ``occluded`` equals "some hit".
+    force over the kernels, ties to the lowest id; ``intersect_any`` equals "some hit".
     """
     rng = np.random.default_rng(seed)
     maps = random_scene(rng, count, ellipsoid_share, radius_exp, spread_exp, duplicate_share)
     world = make_world(maps, dtype)
-    tree = Geometry(world, accelerate=True)
-    default = Geometry(world)
-    brute = Geometry(world, accelerate=False)
+    tree = Aggregate(world, accelerate=True)
+    default = Aggregate(world)
+    brute = Aggregate(world, accelerate=False)
+    assert all(part.tree for part in tree.parts)
+    assert not any(part.tree for part in brute.parts)
     o, d = random_rays(rng, 1000, maps, node_boxes(tree), dtype)
     t_min, t_max = make_segments(rng, segment, 1000, dtype)
     with np.errstate(invalid="raise", divide="raise", over="raise"):
         want_t, want_prim = expected_closest(world, o, d, t_min, t_max)
-        for name, geometry in [("bvh", tree), ("default", default), ("brute", brute)]:
-            got = geometry.closest(o, d, t_min, t_max)
+        for name, aggregate in [("bvh", tree), ("default", default), ("brute", brute)]:
+            got = aggregate.intersect_closest(Rays(o, d, t_min, t_max))
             assert got.t.dtype == dtype
             bad = (got.t != want_t) | (got.prim != want_prim)
             assert not bad.any(), (
@@ -206,7 +209,7 @@ def test_bvh_equals_brute_force(
                 f"t {got.t[bad][0]!r} vs {want_t[bad][0]!r}, prim {got.prim[bad][0]} vs "
                 f"{want_prim[bad][0]}"
             )
-            blocked = geometry.occluded(o, d, t_min, t_max)
+            blocked = aggregate.intersect_any(ShadowBatch(o, d, t_min, t_max))
             assert np.array_equal(blocked, np.isfinite(want_t)), name
 
 
@@ -215,9 +218,10 @@ def test_bvh_equals_brute_force(
 def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
     """Camera rays share one ``(3, 1)`` origin: the packet path; still bitwise equal.
 
-    Shadow rays from a point light share one too, and ``occluded`` sorts them by
-    direction first: it must still answer each ray in its own place, with its own
-    segment and its own excluded primitive.
+    Shadow rays from a point light share one too. Of no particular light, the tree
+    sorts them by direction first; as a point light's (``light_position``), they go
+    through its light buffer where it pays. Either way each ray must be answered in its
+    own place, with its own segment and its own excluded primitive.
     """
     rng = np.random.default_rng(seed)
     maps = random_scene(rng, count, 0.3, (-2.0, 1.0), (0.0, 2.0), 0.2)
@@ -226,8 +230,8 @@ def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
     target = rng.uniform(-1, 1, (3, 1024)) * np.abs(maps[:, :, 3]).max()
     d = normalize(target - eye)
     want_t, want_prim = expected_closest(world, eye, d, 0.0, np.inf)
-    geometry = Geometry(world, accelerate=True)
-    got = geometry.closest(eye, d)
+    aggregate = Aggregate(world, accelerate=True)
+    got = aggregate.intersect_closest(Rays(eye, d))
     assert np.array_equal(got.t, want_t) and np.array_equal(got.prim, want_prim)
 
     t_max = np.linalg.norm(target - eye, axis=0) * rng.uniform(0.2, 1.5, d.shape[1])
@@ -235,8 +239,21 @@ def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
     t_all = every_hit(world, eye, d, 0.0, t_max)
     some = exclude >= 0
     t_all[exclude[some], np.flatnonzero(some)] = np.inf
-    blocked = geometry.occluded(eye, d, 0.0, t_max, exclude=exclude)
-    assert np.array_equal(blocked, np.isfinite(t_all).any(axis=0))
+    want = np.isfinite(t_all).any(axis=0)
+    trees = [part for part in aggregate.parts if isinstance(part, Tree)]
+    assert trees and d.shape[1] >= SORT_MIN
+    # Of no particular light: traversed, sorted by direction (no buffer is looked up).
+    with mock.patch.object(accel, "direction_order", wraps=accel.direction_order) as order:
+        blocked = aggregate.intersect_any(ShadowBatch(eye, d, 0.0, t_max, exclude=exclude))
+    assert order.called
+    assert not any(part.buffers for part in trees)
+    assert np.array_equal(blocked, want)
+    # As a point light's rays: each tree looks up (and caches) that light's buffer.
+    batch = ShadowBatch(eye, d, 0.0, t_max, light_position=eye, exclude=exclude)
+    blocked = aggregate.intersect_any(batch)
+    # (the first tree sees every ray; a later one only those still unblocked)
+    assert list(trees[0].buffers) == [(True, eye.tobytes())]
+    assert np.array_equal(blocked, want)
 
 
 def test_coincident_spheres_tie_to_the_lowest_id():
@@ -248,158 +265,57 @@ def test_coincident_spheres_tie_to_the_lowest_id():
     o = np.zeros((3, 64))
     d = normalize(np.vstack([np.linspace(-0.1, 0.1, 64), np.zeros(64), -np.ones(64)]))
     for accelerate in (True, None, False):
-        hits = Geometry(world, accelerate=accelerate).closest(o, d)
+        hits = Aggregate(world, accelerate=accelerate).intersect_closest(Rays(o, d))
         assert (hits.prim == 1).all(), accelerate
 
 
 # --------------------------------------------------------------------------------------
-# accel.traverse against exact arithmetic
+# The dense helpers (dense.py)
 
 
-def exact_meets(o, d, lo, hi, t_min, t_max) -> bool:
-    """Does the segment ``o + t d``, ``t_min <= t <= t_max``, meet the closed box? Exactly."""
-    enter = Fraction(t_min)
-    leave = None if math.isinf(t_max) else Fraction(t_max)
-    for k in range(3):
-        ok, dk = Fraction(float(o[k])), float(d[k])
-        a, b = Fraction(float(lo[k])), Fraction(float(hi[k]))
-        if dk == 0:
-            if not a <= ok <= b:
-                return False
-            continue
-        t0, t1 = (a - ok) / Fraction(dk), (b - ok) / Fraction(dk)
-        near, far = min(t0, t1), max(t0, t1)
-        enter = max(enter, near)
-        leave = far if leave is None else min(leave, far)
-    return leave is None or enter <= leave
+@pytest.mark.parametrize("n", [0, 1, 5, 64, 1000])
+@pytest.mark.parametrize(
+    "per_item", [0, 1, 3, dense.CHUNK_ELEMENTS // 7, 10 * dense.CHUNK_ELEMENTS]
+)
+def test_chunks_cover_the_range_in_order_with_bounded_work(n, per_item):
+    """Consecutive slices covering ``range(n)`` once, each of about
+    ``CHUNK_ELEMENTS / per_item`` items (at least one), all full but the last."""
+    parts = list(dense.chunks(n, per_item))
+    step = max(1, dense.CHUNK_ELEMENTS // max(per_item, 1))
+    assert all(isinstance(part, slice) and part.step is None for part in parts)
+    assert [i for part in parts for i in range(n)[part]] == list(range(n))
+    sizes = [part.stop - part.start for part in parts]
+    if n:
+        assert all(size == step for size in sizes[:-1]) and 0 < sizes[-1] <= step
+    else:
+        assert parts == [slice(0, 0)]
+    assert len(parts) == max(1, -(-n // step))
 
 
-def coherent_rays(rng, n, maps, dtype):
-    """Camera-like rays: origins near one point, directions in a cone 1e-3 wide.
+def test_chunks_follow_a_shapes_own_chunk_size():
+    class Small:
+        chunk_elements = 10
 
-    These travel as packets in ``traverse`` (interval slab tests); a few of them are
-    made exactly axis-parallel, with signed zero components.
-    """
-    centres = maps[:, :, 3].T
-    extent = np.abs(centres).max() + np.abs(maps[:, :, :3]).sum(axis=2).max()
-    eye = rng.uniform(-2, 2, (3, 1)) * extent
-    o = eye + rng.normal(size=(3, n)) * 1e-6 * extent
-    base = normalize(centres[:, rng.integers(len(maps))][:, None] - eye)
-    d = normalize(base + 1e-3 * rng.normal(size=(3, n)))
-    if rng.random() < 0.5:
-        k = np.argmax(np.abs(base[:, 0]))
-        d = np.where(rng.random((3, n)) < 0.5, 0.0, -0.0)
-        d[k] = np.sign(base[k, 0])
-    return o.astype(dtype), d.astype(dtype)
+    assert [(p.start, p.stop) for p in dense.chunks(7, 3, Small())] == [(0, 3), (3, 6), (6, 7)]
+    # Without a shape, or one that asks for nothing: CHUNK_ELEMENTS.
+    assert [(p.start, p.stop) for p in dense.chunks(7, 3, object())] == [(0, 7)]
+    assert list(dense.chunks(0)) == [slice(0, 0)]
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    count=st.integers(1, 80),
-    coherent=st.booleans(),
-    shared_origin=st.booleans(),
-    segment=segments,
+    rows=st.integers(1, 6),
+    cols=st.integers(1, 40),
     seed=st.integers(0, 2**32 - 1),
 )
-def test_traverse_never_rejects_a_box_the_ray_meets(count, coherent, shared_origin, segment, seed):
-    """Conservative box tests (pbrt's ``tFar (1 + 2 gamma_3)``): no false rejections.
-
-    For every ray and every leaf the exact (rational) slab test says the segment meets,
-    ``traverse`` reports the pair: random rays (axis-parallel ones with signed zeros,
-    near-zero components, rays travelling in box faces, HC11) and coherent camera-like
-    ones (the packet path), per-ray or shared origins. Entries are never NaN.
-    """
+def test_first_minimum_is_argmin_along_the_first_axis(rows, cols, seed):
+    """The smallest value of each column and its first row (the lowest id on a tie),
+    with ``inf`` for misses: exactly ``min`` and ``argmin`` along axis 0."""
     rng = np.random.default_rng(seed)
-    maps = random_scene(rng, count, 0.5, (-2.0, 1.0), (-1.0, 1.5), 0.1)
-    world = make_world(maps)
-    lo, hi = world.spheres.bounds()
-    bvh = accel.build(lo, hi)
-    n = 64
-    if coherent:
-        o, d = coherent_rays(rng, n, maps, np.float64)
-    else:
-        o, d = random_rays(rng, n, maps, (bvh.lo, bvh.hi), np.float64)
-    if shared_origin:
-        o = o[:, :1]
-    t_min, t_max = make_segments(rng, segment, n, np.float64)
-    with np.errstate(invalid="raise", divide="raise", over="raise"):
-        pairs = accel.traverse(bvh, o, accel.safe_inverse(d), t_min, t_max)
-    assert not np.isnan(pairs.enter).any()
-    reported = set(zip(pairs.ray.tolist(), pairs.leaf.tolist(), strict=True))
-    for leaf in bvh.leaves:
-        for i in range(n):
-            if (i, leaf) in reported:
-                continue
-            origin = o[:, 0] if shared_origin else o[:, i]
-            meets = exact_meets(origin, d[:, i], bvh.lo[leaf], bvh.hi[leaf], t_min[i], t_max[i])
-            assert not meets, (
-                f"ray {i} (o={origin.tolist()}, d={d[:, i].tolist()}, segment "
-                f"{t_min[i]!r}..{t_max[i]!r}) meets leaf {leaf} "
-                f"[{bvh.lo[leaf].tolist()}, {bvh.hi[leaf].tolist()}] but was rejected"
-            )
-
-
-def camera_rays(maps, side):
-    """``side x side`` rays from an eye beyond the scene through a grid across it,
-    row by row: consecutive rays are coherent (packets)."""
-    reach = np.abs(maps[:, :, 3]).max()
-    # Far and to one side: a narrow beam whose direction components keep their signs.
-    eye = np.array([[2 * reach], [2 * reach], [20 * reach + 10]])
-    u, v = np.meshgrid(np.linspace(-reach, reach, side), np.linspace(-reach, reach, side))
-    target = np.stack([u.ravel(), v.ravel(), np.zeros(side * side)])
-    return eye, normalize(target - eye)
-
-
-def test_traverse_in_small_steps_finds_the_same_pairs(monkeypatch):
-    """Fronts cut into pieces of STEP_PAIRS (for the cache) lose and add no pair."""
-    rng = np.random.default_rng(7)
-    maps = random_scene(rng, 120, 0.3, (-2.0, 0.0), (0.0, 1.5), 0.0)
-    world = make_world(maps)
-    bvh = accel.build(*world.spheres.bounds())
-    found = 0
-    for o, d in [
-        random_rays(rng, 3000, maps, (bvh.lo, bvh.hi), np.float64),
-        camera_rays(maps, 64),
-    ]:
-        inverse = accel.safe_inverse(d)
-        segment = (np.zeros(d.shape[1]), np.full(d.shape[1], np.inf))
-        whole = accel.traverse(bvh, o, inverse, *segment)
-        monkeypatch.setattr(accel, "STEP_PAIRS", 7)
-        pieces = accel.traverse(bvh, o, inverse, *segment)
-        monkeypatch.undo()
-        found += len(whole.ray)
-        assert sorted(zip(whole.ray, whole.leaf, whole.enter, strict=True)) == sorted(
-            zip(pieces.ray, pieces.leaf, pieces.enter, strict=True)
-        )
-    assert found > 7 * 20  # many steps were cut into pieces
-
-
-@pytest.mark.parametrize("zero", [0.0, -0.0])
-def test_ray_in_a_box_face_counts_as_inside(zero):
-    """HC11: a ray travelling exactly in a face is inside (same as 1 ulp inward), ±0.0 alike."""
-    lo, hi = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 1.0, 1.0]])
-    bvh = accel.build(lo, hi)
-    face = bvh.lo[0, 1]
-    for y in (face, np.nextafter(face, 1.0)):
-        o = np.array([[-1.0], [y], [0.5]])
-        d = np.array([[1.0], [zero], [0.0]])
-        pairs = accel.traverse(bvh, o, accel.safe_inverse(d), np.zeros(1), np.full(1, np.inf))
-        assert pairs.ray.tolist() == [0], y
-    o = np.array([[-1.0], [np.nextafter(face, -1.0)], [0.5]])  # 1 ulp outside: a miss
-    pairs = accel.traverse(
-        bvh,
-        o,
-        accel.safe_inverse(np.array([[1.0], [zero], [0.0]])),
-        np.zeros(1),
-        np.full(1, np.inf),
-    )
-    assert pairs.ray.size == 0
-
-
-def test_safe_inverse_keeps_the_sign_of_zero_and_stays_finite():
-    """HC11: ``1/+-0`` would be ``+-inf`` and ``0 * inf = NaN``; the safe inverse is finite."""
-    d = np.array([[0.0, -0.0, 5e-324, -1e-200, 1.0]]).repeat(3, axis=0)
-    inv = accel.safe_inverse(d)
-    assert np.isfinite(inv).all()
-    assert (np.sign(inv[0]) == [1, -1, 1, -1, 1]).all()
-    assert inv[0, -1] == 1.0
+    # Few distinct values, so ties (and all-inf columns) are common.
+    t = rng.choice([0.5, 1.0, 2.0, np.inf], (rows, cols))
+    nearest, row = dense.first_minimum(t)
+    assert nearest.tolist() == t.min(axis=0).tolist()
+    assert row.tolist() == np.argmin(t, axis=0).tolist()
+    assert row.dtype == np.intp
+    nearest[:] = -1  # a copy, not a view of the input
+    assert (t >= 0).all()

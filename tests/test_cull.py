@@ -12,11 +12,13 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
-from test_intersect_bvh import normalize
+from test_aggregate import normalize
 
-from raytracer.cull import TangentPlanes
-from raytracer.intersect import Geometry, _wall_spheres
-from raytracer.shapes import kinds_of, spheres
+from raytracer.aggregate import BVH_THRESHOLD, Aggregate, shapes_of
+from raytracer.cull import TangentPlanes, Walls, wall_spheres
+from raytracer.dense import Dense
+from raytracer.rays import Rays, ShadowBatch
+from raytracer.shapes import spheres
 
 CASES = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -102,13 +104,14 @@ def test_shadow_rays_in_a_room_are_answered_as_by_brute_force(half, ratio_exp, i
     random segments: the culled query equals brute force, ray for ray."""
     rng = np.random.default_rng(seed)
     world = make_world(room(rng, half, half * 10.0**ratio_exp, inside))
-    default, brute = Geometry(world), Geometry(world, accelerate=False)
-    assert any(part.walls is not None for part in default.parts)
+    default, brute = Aggregate(world), Aggregate(world, accelerate=False)
+    (walls,) = [part for part in default.parts if isinstance(part, Walls)]
+    assert walls.walls.ids.tolist() == [0, 1, 2, 3, 4, 5]
 
     light = rng.uniform(-0.9, 0.9, (3, 1)) * half
     n = 3000
     d = normalize(rng.normal(size=(3, n)))
-    hits = brute.closest(light, d)
+    hits = brute.intersect_closest(Rays(light, d))
     # Segments to the surfaces seen (a little short, as the integrator's are), and
     # random segments from per-ray origins anywhere in the room.
     t_max = hits.t * (1 - rng.choice([0.0, 1e-12, 1e-6], n))
@@ -116,25 +119,68 @@ def test_shadow_rays_in_a_room_are_answered_as_by_brute_force(half, ratio_exp, i
     lo = rng.choice([0.0, 1e-9], n)
     hi = 10.0 ** rng.uniform(-3, 3, n) * half
     with np.errstate(all="raise"):
-        for args, exclude in [
-            ((light, d, 0.0, t_max), hits.prim),
-            ((light, d, 0.0, t_max), None),
-            ((o, d, lo, hi), None),
+        for args, exclude, source in [
+            ((light, d, 0.0, t_max), hits.prim, light),
+            ((light, d, 0.0, t_max), None, light),
+            ((o, d, lo, hi), None, None),
         ]:
-            got = default.occluded(*args, exclude=exclude)
-            want = brute.occluded(*args, exclude=exclude)
+            batch = ShadowBatch(*args, light_position=source, exclude=exclude)
+            got = default.intersect_any(batch)
+            want = brute.intersect_any(batch)
             assert np.array_equal(got, want), f"{(got != want).sum()} rays differ"
+
+
+def walls_of(world):
+    """The wall ids of a world, with the eye and the point lights as the aggregate counts."""
+    points = np.concatenate([world.camera.eye[None], world.lights.point_position])
+    return wall_spheres(shapes_of(world), points, BVH_THRESHOLD)
 
 
 def test_walls_are_the_spheres_far_larger_than_the_rest_of_the_scene():
     rng = np.random.default_rng(1)
     walls = make_world(room(rng, 9.0, 1e5, 5))
-    assert _wall_spheres(walls, kinds_of(walls)).tolist() == [0, 1, 2, 3, 4, 5]
+    assert walls_of(walls).tolist() == [0, 1, 2, 3, 4, 5]
     # A floor sphere of radius 1000 under spheres of radius 1 (bench/spheres-5).
     floor = np.hstack([1000 * np.eye(3), [[0.0], [-1001.0], [-6.0]]])
     ball = np.hstack([np.eye(3), [[0.0], [0.0], [-5.0]]])
     world = make_world(np.array([floor, ball, ball + [[0, 0, 0, 2.5]] * 3]))
-    assert _wall_spheres(world, kinds_of(world)).tolist() == [0]
+    assert walls_of(world).tolist() == [0]
     # Spheres of like sizes: none.
     world = make_world(np.array([ball, 3 * ball, ball + [[0, 0, 0, 9]] * 3]))
-    assert _wall_spheres(world, kinds_of(world)).size == 0
+    assert walls_of(world).size == 0
+
+
+def test_split_marks_the_walls_of_a_shape_of_exact_spheres():
+    rng = np.random.default_rng(2)
+    world = make_world(room(rng, 9.0, 1e5, 5))
+    (shape,) = shapes_of(world)
+    eye = world.camera.eye
+    split = Walls.split(shape, np.array([1, 4]), eye)
+    assert isinstance(split, Walls) and not split.tree and split.shape is shape
+    assert split.walls.ids.tolist() == [1, 4]
+    assert split.rest.ids.tolist() == [0, 2, 3, 5, 6, 7, 8, 9, 10]
+    assert split.planes.normal.shape == (2, 3)
+    # Every sphere a wall: nothing left to test densely.
+    every = Walls.split(shape, shape.ids, eye)
+    assert every.walls.ids.tolist() == shape.ids.tolist() and every.rest is None
+    # Ids of other shapes do not count.
+    assert Walls.split(shape.select(np.arange(6, 11)), np.arange(6), eye) is None
+
+
+def test_split_leaves_shapes_without_walls_or_exact_spheres_alone():
+    rng = np.random.default_rng(2)
+    maps = room(rng, 9.0, 1e5, 5)
+    eye = np.zeros(3)
+    (round_,) = shapes_of(make_world(maps))
+    assert Walls.split(round_, np.zeros(0, dtype=np.intp), eye) is None
+    # The same huge spheres, slightly squashed: ellipsoids, whose bounding spheres are
+    # not the primitives, so their tangent planes would bound nothing.
+    squashed = maps.copy()
+    squashed[:, :, :3] = squashed[:, :, :3] @ np.diag([1.0, 1.0, 0.999])
+    (ellipsoids,) = shapes_of(make_world(squashed))
+    assert not ellipsoids.exact_spheres
+    assert Walls.split(ellipsoids, ellipsoids.ids, eye) is None
+    # A default aggregate keeps such spheres in plain dense parts.
+    parts = Aggregate(make_world(squashed)).parts
+    assert not any(isinstance(part, Walls) for part in parts)
+    assert any(isinstance(part, Dense) and 0 in part.shape.ids for part in parts)

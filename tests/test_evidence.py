@@ -1,4 +1,4 @@
-"""The evidence table shows what it claims (raytracer/evidence.py, ROBUSTNESS.md B1-B10).
+"""The evidence table shows what it claims (benchmarks/evidence.py, docs/robustness.md B1-B10).
 
 A reduced run (200 rays per case): this implementation's columns are 0 wherever the
 bar says so, and every baseline visibly fails somewhere, so the table's contrast is
@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from raytracer import evidence
+pytest.importorskip("mpmath")  # the exact oracle of the evidence tool (the test extra)
+
+from benchmarks import evidence  # found from the repository root (python -m pytest)
 
 RAYS = 200
 
@@ -69,7 +71,7 @@ def test_the_baselines_fail_where_the_research_says(tables):
 
 
 def test_main_prints_both_tables(capsys):
-    """``python -m raytracer.evidence`` prints a markdown table per precision."""
+    """``python -m benchmarks.evidence`` prints a markdown table per precision."""
     evidence.main(["--rays", "40"])
     out = capsys.readouterr().out
     assert "### float64" in out and "### float32" in out

@@ -17,13 +17,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
-from test_intersect_bvh import normalize, random_scene
+from test_aggregate import normalize, random_scene
 
-from raytracer.intersect import Geometry
+from raytracer import tree
+from raytracer.aggregate import Aggregate
 from raytracer.lightbuffer import LONG_LIST, LightBuffer, ParallelBuffer
+from raytracer.rays import Rays, ShadowBatch
 from raytracer.shapes import spheres
+from raytracer.shapes.mesh_set import TriangleSet
+from raytracer.tree import MAX_BUFFERS, Tree
 from raytracer.vecmath import cube_cell
-from raytracer.world import TriangleSet
 
 CASES = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -92,21 +95,34 @@ def test_long_cells_list_nothing_and_send_their_rays_on():
     assert LightBuffer.build(np.zeros(3), cloud, np.full(12, 0.05)) is None
 
 
+def trees_of(aggregate):
+    return [part for part in aggregate.parts if isinstance(part, Tree)]
+
+
 def assert_point_light_shadows_match(world, rng, n):
-    """Shadow rays from a random light, the integrator's way (own primitive excluded)
-    and without exclusion: with light buffers (and trees) as by brute force."""
+    """Shadow rays from a random light, the integrator's way (cast from the light, given
+    as its rays, own primitive excluded) and without exclusion: with light buffers (and
+    trees) as by brute force.
+
+    Returns the light buffers the trees used (None where one did not pay)."""
     light = rng.normal(size=(3, 1))
     d = normalize(rng.normal(size=(3, n)))
-    brute = Geometry(world, accelerate=False)
-    hits = brute.closest(light, d)
+    brute = Aggregate(world, accelerate=False)
+    hits = brute.intersect_closest(Rays(light, d))
     # Segments short of the nearest hit, and past it (some blocked by what is behind).
     t_max = np.where(np.isfinite(hits.t), hits.t, 10) * rng.uniform(0.3, 3, n)
-    tree = Geometry(world, accelerate=True)
+    accelerated = Aggregate(world, accelerate=True)
     for exclude in (hits.prim, None):
-        got = tree.occluded(light, d, 0.0, t_max, exclude=exclude)
-        assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max, exclude=exclude))
+        batch = ShadowBatch(light, d, 0.0, t_max, light_position=light, exclude=exclude)
+        got = accelerated.intersect_any(batch)
+        assert np.array_equal(got, brute.intersect_any(batch))
     # Past the nearest hit, with nothing excluded: blocked by that very primitive.
     assert got[hits.t < t_max].all()
+    # Every tree looked up this light's buffer (the first tree sees every ray).
+    trees = trees_of(accelerated)
+    key = (True, light.tobytes())
+    assert trees and list(trees[0].buffers) == [key]
+    return [part.buffers[key] for part in trees if key in part.buffers]
 
 
 @CASES
@@ -119,19 +135,42 @@ def test_shadows_of_spheres_and_ellipsoids_equal_brute_force(count, seed):
     assert_directional_shadows_match(world, rng, 1500)
 
 
+def test_random_scenes_do_use_the_buffers():
+    """The property test above is not vacuous: in scenes like its own, the buffers are
+    built and used, for both kinds of light."""
+    used = {"point": 0, "directional": 0}
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        world = make_world(random_scene(rng, 60, 0.4, (-2.0, 0.0), (0.0, 1.0), 0.1))
+        point = assert_point_light_shadows_match(world, rng, 500)
+        directional = assert_directional_shadows_match(world, rng, 500)
+        used["point"] += sum(isinstance(b, LightBuffer) for b in point)
+        used["directional"] += sum(isinstance(b, ParallelBuffer) for b in directional)
+    assert used["point"] >= 4 and used["directional"] >= 4, used
+
+
+@pytest.mark.parametrize("spread", [3.0, 10.0])
 @pytest.mark.parametrize("seed", range(3))
-def test_point_light_shadows_of_triangles_equal_brute_force(seed):
+def test_point_light_shadows_of_triangles_equal_brute_force(seed, spread):
+    """A crowd of triangles round the lights (spread 3: too full for buffers, the trees
+    answer) and a sparser one (spread 10: the buffers answer)."""
     rng = np.random.default_rng(seed)
-    corners = rng.normal(size=(300, 1, 3)) * 3 + rng.normal(size=(300, 3, 3)) * 0.4
+    corners = rng.normal(size=(300, 1, 3)) * spread + rng.normal(size=(300, 3, 3)) * 0.4
     world = replace(
         make_world(np.zeros((0, 3, 4))),
-        triangles=TriangleSet(corners, np.zeros(300, dtype=np.intp)),
+        shapes=(TriangleSet(corners, np.zeros(300, dtype=np.intp)),),
     )
-    assert_point_light_shadows_match(world, rng, 3000)
-    assert_directional_shadows_match(world, rng, 3000)
+    assert world.primitive_counts() == {"triangle": 300}
+    point = assert_point_light_shadows_match(world, rng, 3000)
+    directional = assert_directional_shadows_match(world, rng, 3000)
+    if spread == 3.0:
+        assert point == [None] and directional == [None]
+    else:
+        assert [type(b) for b in point] == [LightBuffer]
+        assert [type(b) for b in directional] == [ParallelBuffer]
 
 
-def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
+def test_a_light_inside_a_helix_of_spheres_gets_a_buffer(monkeypatch):
     """scene5's arrangement: the buffer is built, used, and agrees with brute force."""
     turn = np.arange(40) * (2 * np.pi / 10)
     centres = np.stack([6 * np.sin(turn), 6 * np.cos(turn), -100 + 2 * np.arange(40)], axis=1)
@@ -139,13 +178,98 @@ def test_a_light_inside_a_helix_of_spheres_gets_a_buffer():
         np.concatenate([np.tile(1.5 * np.eye(3), (40, 1, 1)), centres[:, :, None]], 2)
     )
     light = np.array([[2.0], [2.0], [-45.0]])
-    tree, brute = Geometry(world, accelerate=True), Geometry(world, accelerate=False)
-    assert tree._shadow_buffer(0, origin=light) is not None
+    accelerated = Aggregate(world, accelerate=True)
+    brute = Aggregate(world, accelerate=False)
+    (part,) = accelerated.parts
+    looked_up = spy(monkeypatch, LightBuffer, "candidates")
     rng = np.random.default_rng(0)
     d = normalize(rng.normal(size=(3, 4000)))
     t_max = 10.0 ** rng.uniform(0, 2, 4000)
-    got = tree.occluded(light, d, 0.0, t_max)
-    assert np.array_equal(got, brute.occluded(light, d, 0.0, t_max)) and got.any()
+    batch = ShadowBatch(light, d, 0.0, t_max, light_position=light)
+    got = accelerated.intersect_any(batch)
+    assert np.array_equal(got, brute.intersect_any(batch)) and got.any()
+    buffer = part.buffers[(True, light.tobytes())]
+    assert isinstance(buffer, LightBuffer) and buffer.position.tolist() == light[:, 0].tolist()
+    assert looked_up == [4000]  # every ray looked up its cell
+    # The same light again: the cached buffer, not a new one.
+    accelerated.intersect_any(batch)
+    assert len(part.buffers) == 1 and part.buffers[(True, light.tobytes())] is buffer
+    # The same rays of no particular light: no buffer, the tree alone; same answer.
+    assert np.array_equal(accelerated.intersect_any(ShadowBatch(light, d, 0.0, t_max)), got)
+    assert looked_up == [4000, 4000]
+
+
+def spy(monkeypatch, cls, name):
+    """Record the number of rays of each call of ``cls.name`` (a candidates method)."""
+    calls = []
+    original = getattr(cls, name)
+
+    def wrapper(self, origins, directions, t_min, t_max):
+        calls.append(directions.shape[1])
+        return original(self, origins, directions, t_min, t_max)
+
+    monkeypatch.setattr(cls, name, wrapper)
+    return calls
+
+
+def sphere_cloud(rng, count, size=10.0):
+    centres = rng.uniform(-size, size, (count, 3))
+    return make_world(
+        np.concatenate([np.tile(0.5 * np.eye(3), (count, 1, 1)), centres[:, :, None]], 2)
+    )
+
+
+def test_tree_keeps_the_most_recently_used_buffers(monkeypatch):
+    """``Tree.buffer_for`` caches one buffer per light, at most ``MAX_BUFFERS``: a light
+    asked for again gets the same buffer, and the least recently used goes, not all."""
+    built = []
+    build = LightBuffer.build
+
+    def counting_build(*args, **kwargs):
+        built.append(args[0])
+        return build(*args, **kwargs)
+
+    monkeypatch.setattr(LightBuffer, "build", counting_build)
+    (part,) = Aggregate(sphere_cloud(np.random.default_rng(1), 40), accelerate=True).parts
+    d = normalize(np.ones((3, 1)))
+
+    def batch(k):  # rays of a point light at (k / 4, 0, 0), amid the cloud
+        position = np.array([[k / 4], [0.0], [0.0]])
+        return ShadowBatch(position, d, light_position=position)
+
+    first = [part.buffer_for(batch(k)) for k in range(MAX_BUFFERS)]
+    assert all(isinstance(b, LightBuffer) for b in first)
+    assert len(part.buffers) == MAX_BUFFERS and len(built) == MAX_BUFFERS
+    assert part.buffer_for(batch(0)) is first[0]  # cached, and now the most recent
+    assert len(built) == MAX_BUFFERS
+    part.buffer_for(batch(MAX_BUFFERS))  # one more light: light 1 goes, light 0 stays
+    assert len(part.buffers) == MAX_BUFFERS and len(built) == MAX_BUFFERS + 1
+    assert part.buffer_for(batch(0)) is first[0]
+    assert all(part.buffer_for(batch(k)) is first[k] for k in range(2, MAX_BUFFERS))
+    assert len(built) == MAX_BUFFERS + 1
+    assert part.buffer_for(batch(1)) is not first[1]  # built again
+    assert len(built) == MAX_BUFFERS + 2 and len(part.buffers) == MAX_BUFFERS
+
+
+def test_tree_keeps_one_buffer_per_light_and_none_without_a_light(monkeypatch):
+    monkeypatch.setattr(tree, "MAX_BUFFERS", 2)
+    (part,) = Aggregate(sphere_cloud(np.random.default_rng(1), 40), accelerate=True).parts
+    o = np.array([[0.0], [0.0], [30.0]])
+    d = normalize(np.ones((3, 2)))
+    # Of no particular light, or a "point light" whose rays do not share its origin.
+    assert part.buffer_for(ShadowBatch(o, d)) is None
+    assert part.buffer_for(ShadowBatch(np.hstack([o, o]), d, light_position=o)) is None
+    assert not part.buffers
+    # A point light and a directional light with the same three numbers: two buffers.
+    w = o[:, 0] / 30
+    point = part.buffer_for(ShadowBatch(w[:, None], d, light_position=w[:, None]))
+    along = part.buffer_for(
+        ShadowBatch(np.hstack([o, o]), np.repeat(w[:, None], 2, 1), light_direction=w)
+    )
+    assert isinstance(point, LightBuffer) and isinstance(along, ParallelBuffer)
+    assert list(part.buffers) == [(True, w.tobytes()), (False, w.tobytes())]
+    part.buffer_for(ShadowBatch(o, d, light_position=o))  # a third light: the first goes
+    assert list(part.buffers) == [(False, w.tobytes()), (True, o.tobytes())]
 
 
 # --------------------------------------------------------------------------------------
@@ -189,31 +313,56 @@ def test_every_hit_along_one_direction_is_a_candidate_or_left_to_the_tree(
     assert not lost.any(), f"{lost.sum()} hits not listed, e.g. (prim, ray) {np.argwhere(lost)[0]}"
 
 
-def assert_directional_shadows_match(world, rng, n):
-    """Shadow rays from hit points along one direction, given as a broadcast column as
-    the integrator does: with parallel buffers (and trees) as by brute force."""
-    brute = Geometry(world, accelerate=False)
+def assert_directional_shadows_match(world, rng, n, along=None):
+    """Shadow rays from hit points along one direction (``along``, else random), given
+    as the integrator gives them (``light_direction``): with parallel buffers (and
+    trees) as by brute force.
+
+    Returns the parallel buffers the trees used (None where one did not pay)."""
+    brute = Aggregate(world, accelerate=False)
     eye = rng.normal(size=(3, 1)) * 20
     view = normalize(rng.normal(size=(3, n)) * 0.3 - eye)
-    hits = brute.closest(eye, view)
+    hits = brute.intersect_closest(Rays(eye, view))
     seen = np.flatnonzero(hits.prim >= 0)
     o = eye + hits.t[seen] * view[:, seen]
     o = np.hstack([o, rng.normal(size=(3, n)) * 5])  # and from anywhere
-    d = np.broadcast_to(normalize(rng.normal(size=(3, 1))), o.shape)
+    w = normalize(rng.normal(size=(3, 1)))[:, 0] if along is None else along
+    d = np.broadcast_to(w[:, None], o.shape)
     exclude = np.concatenate([hits.prim[seen], np.full(n, -1)])
-    tree = Geometry(world, accelerate=True)
+    accelerated = Aggregate(world, accelerate=True)
     for args in [(o, d, 1e-9, np.inf), (o, d, 0.0, rng.uniform(0.1, 20, o.shape[1]))]:
-        got = tree.occluded(*args, exclude=exclude)
-        assert np.array_equal(got, brute.occluded(*args, exclude=exclude))
+        batch = ShadowBatch(*args, light_direction=w, exclude=exclude)
+        got = accelerated.intersect_any(batch)
+        assert np.array_equal(got, brute.intersect_any(batch))
+    # Every tree looked up this light's buffer (the first tree sees every ray).
+    trees = trees_of(accelerated)
+    key = (False, w.tobytes())
+    assert trees and list(trees[0].buffers) == [key]
+    return [part.buffers[key] for part in trees if key in part.buffers]
 
 
-def test_a_cloud_of_spheres_seen_along_the_light_gets_a_parallel_buffer():
+def test_a_cloud_of_spheres_seen_along_the_light_gets_a_parallel_buffer(monkeypatch):
     rng = np.random.default_rng(5)
-    centres = rng.uniform(-10, 10, (200, 3))
-    world = make_world(
-        np.concatenate([np.tile(0.5 * np.eye(3), (200, 1, 1)), centres[:, :, None]], 2)
-    )
-    tree = Geometry(world, accelerate=True)
+    world = sphere_cloud(rng, 200)
     along = normalize(np.array([[1.0], [-1.0], [-0.5]]))[:, 0]
-    assert tree._shadow_buffer(0, along=along) is not None
-    assert_directional_shadows_match(world, rng, 3000)
+    looked_up = spy(monkeypatch, ParallelBuffer, "candidates")
+    (buffer,) = assert_directional_shadows_match(world, rng, 3000, along)
+    assert isinstance(buffer, ParallelBuffer) and np.allclose(buffer.direction, along)
+    assert len(looked_up) == 2 and all(n > 3000 for n in looked_up)
+
+
+def test_directional_rays_from_one_point_are_answered_without_a_parallel_buffer():
+    # A parallel buffer finds cells from each ray's origin; rays that share one origin
+    # (one (3, 1) column) must not use it, or every ray but the first goes unchecked.
+    world = sphere_cloud(np.random.default_rng(5), 200)
+    fast, brute = Aggregate(world, accelerate=True), Aggregate(world, accelerate=False)
+    w = normalize(np.array([[1.0], [-1.0], [-0.5]]))[:, 0]
+    o = np.array([[-20.0], [20.0], [10.0]])
+    d = np.broadcast_to(w[:, None], (3, 5))
+    t = np.linspace(1, 60, 5)
+    expected = brute.intersect_any(ShadowBatch(o, d, 0.0, t))
+    assert expected.any() and not expected.all()
+    got = fast.intersect_any(ShadowBatch(o, d, 0.0, t, light_direction=w))
+    assert np.array_equal(got, expected)
+    per_ray = ShadowBatch(np.repeat(o, 5, axis=1), d, 0.0, t, light_direction=w)
+    assert np.array_equal(fast.intersect_any(per_ray), expected)

@@ -87,18 +87,3 @@ def test_directional_light():
     assert s.to_light.ravel().tolist() == [0.0, 0.6, 0.8]
     assert s.intensity.ravel().tolist() == COLOUR.tolist()
     assert s.distance == np.inf
-
-
-def test_offset_origin_moves_off_the_surface_to_the_normal_side():
-    # point + band * normal: every coordinate with a normal component moves that way, and
-    # the move along the normal is the band, up to the rounding of the addition.
-    p = points((1.0, -2.0, 1e8), (0.0, 0.0, 0.0), (3.0, 4.0, 5.0))
-    n = points((0.0, 0.0, 1.0), (0.6, -0.8, 0.0), (-1.0, 0.0, 0.0))
-    band = np.array([1e-7, 1e-12, 1e-3])
-    moved = lights.offset_origin(p, n, band)
-    step = (moved - p) * np.sign(n)
-    assert np.all(step[n != 0] > 0)
-    assert np.all(moved[n == 0] == p[n == 0])
-    rounding = np.finfo(np.float64).eps * np.abs(p).max(axis=0)
-    along = np.sum((moved - p) * n, axis=0)
-    assert np.all(np.abs(along - band) <= rounding + 1e-15 * band)

@@ -1,5 +1,8 @@
 """Meshes end to end: Include, flatten, the BVH, the integrator and the image.
 
+Not about one module: the mesh kind (:mod:`raytracer.shapes.mesh_set`) through the whole
+renderer. Rays are component-major, as :func:`raytracer.cast_rays` takes them.
+
 The course's dunkit.scd and teapot.scd (skipped without ``../shared``), and a closed mesh
 written here, which must show no leaks: every camera ray whose line passes inside the
 mesh's inscribed sphere hits it, every one outside its circumscribed sphere misses.
@@ -25,8 +28,22 @@ def course(name):
     return path
 
 
+def triangles(world: World):
+    """The world's :class:`~raytracer.shapes.mesh_set.TriangleSet`."""
+    (found,) = [s for s in world.shapes if s.kind == "triangle"]
+    return found
+
+
+def first_triangle_id(world: World) -> int:
+    """The global id of the world's first triangle (after every sphere)."""
+    return dict(zip((s.kind for s in world.shapes), world.first_ids(), strict=True))["triangle"]
+
+
 def pixel_rays(world: World, size):
-    """The ray through the centre of every pixel, as ``render`` at 1 spp traces it."""
+    """The ray through the centre of every pixel, as ``render`` at 1 spp traces it.
+
+    Returns ``(eye (3,), directions (3, W*H))``.
+    """
     width, height = size
     rig = world.camera
     x, y = np.meshgrid(np.arange(width), np.arange(height))
@@ -35,7 +52,7 @@ def pixel_rays(world: World, size):
     point = (1 - u) * ((1 - v) * rig.lower_left + v * rig.upper_left) + u * (
         (1 - v) * rig.lower_right + v * rig.upper_right
     )
-    return rig.eye, point - rig.eye
+    return rig.eye, (point - rig.eye).T
 
 
 # --------------------------------------------------------------------------------------
@@ -46,13 +63,13 @@ def pixel_rays(world: World, size):
 @pytest.mark.parametrize("name", ["dunkit.scd", "teapot.scd"])
 def test_course_mesh_scenes_render_and_show_the_mesh(name):
     world = flatten(load_scene(course(name)))
-    assert world.triangles.count > 0
+    assert world.primitive_counts()["triangle"] > 0
     size = (48, 48)
     image = render(world, size=size, spp=1, depth=3)
     assert image.shape == (48, 48, 3) and np.isfinite(image).all()
     eye, d = pixel_rays(world, size)
     hits = cast_rays(world, eye, d)
-    on_mesh = (hits.prim >= world.spheres.count).reshape(48, 48)
+    on_mesh = (hits.prim >= first_triangle_id(world)).reshape(48, 48)
     # The mesh covers a good part of the frame, and every pixel it covers is lit (its
     # material has ambient and the scene an ambient light): not the black background.
     assert on_mesh.sum() > 100
@@ -124,9 +141,10 @@ def ball(tmp_path):
 
 
 def line_distance(eye, d, point):
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    f = point - eye
-    return np.linalg.norm(f - np.sum(f * d, axis=1, keepdims=True) * d, axis=1)
+    """Distance of ``point (3,)`` from each line ``eye + t d``, ``d (3, N)``."""
+    d = d / np.linalg.norm(d, axis=0, keepdims=True)
+    f = (point - eye)[:, None]
+    return np.linalg.norm(f - np.sum(f * d, axis=0, keepdims=True) * d, axis=0)
 
 
 def test_closed_mesh_has_no_leaks(ball):
@@ -147,7 +165,7 @@ def test_closed_mesh_has_no_leaks(ball):
     assert np.all(image[inside].sum(axis=1) > 0)
     assert np.all(image[outside] == 0)
     # The hits lie on the mesh: between the inscribed and the circumscribed spheres.
-    r = np.linalg.norm(hits.point[hits.prim >= 0] - CENTRE, axis=1)
+    r = np.linalg.norm(hits.point[:, hits.prim >= 0] - CENTRE[:, None], axis=0)
     assert np.all(r >= RADIUS * r_in * (1 - 1e-12)) and np.all(r <= RADIUS * (1 + 1e-12))
 
 
@@ -155,8 +173,8 @@ def test_closed_mesh_seen_from_inside_has_no_leaks(ball):
     scene, _ = ball
     world = flatten(scene())
     rng = np.random.default_rng(5)
-    d = rng.normal(size=(20000, 3))
-    origins = CENTRE + rng.normal(size=(20000, 3)) * 0.3
+    d = rng.normal(size=(3, 20000))
+    origins = CENTRE[:, None] + rng.normal(size=(3, 20000)) * 0.3
     hits = cast_rays(world, origins, d)
     assert np.all(hits.prim >= 0)
 
@@ -209,8 +227,8 @@ def test_closed_mesh_bvh_matches_brute_force(ball):
 def test_smooth_shading_changes_the_shading_not_the_silhouette(ball):
     scene, _ = ball
     flat_world, smooth_world = flatten(scene(), smooth=False), flatten(scene(), smooth=True)
-    assert flat_world.triangles.vertex_normals is None
-    assert smooth_world.triangles.vertex_normals is not None
+    assert triangles(flat_world).vertex_normals is None
+    assert triangles(smooth_world).vertex_normals is not None
     options = {"size": (48, 48), "spp": 1, "depth": 0}
     flat, smooth = render(flat_world, **options), render(smooth_world, **options)
     assert np.isfinite(smooth).all()
@@ -244,13 +262,14 @@ def test_a_mesh_instanced_twice_gets_both_materials_and_distinct_ids(ball):
         )
     )
     count = len(sphere_mesh()[1])
-    assert world.triangles.count == 3 * count
+    mesh = triangles(world)
+    assert mesh.count == 3 * count and world.primitive_counts() == {"triangle": 3 * count}
     m, red = world.materials.names.index("m"), world.materials.names.index("red")
-    assert world.triangles.material.tolist() == [m] * (2 * count) + [red] * count
+    assert mesh.material.tolist() == [m] * (2 * count) + [red] * count
     eye = world.camera.eye
     targets = np.array([CENTRE, [8.0, 0, -14], [-8.0, 0, -14]])
-    hits = cast_rays(world, eye, targets - eye)
+    hits = cast_rays(world, eye, (targets - eye).T)
     assert hits.prim[0] < count <= hits.prim[1] < 2 * count <= hits.prim[2]
     # Instances two and three are the same unit mesh, moved.
-    two, three = world.triangles.vertices[count : 2 * count], world.triangles.vertices[2 * count :]
+    two, three = mesh.vertices[count : 2 * count], mesh.vertices[2 * count :]
     np.testing.assert_allclose(two - [8.0, 0, -14], three - [-8.0, 0, -14], atol=1e-14)

@@ -9,6 +9,7 @@ import pytest
 from raytracer.plan import make_plan
 from raytracer.render import render_full
 from raytracer.scene import load_scene, parse_scene
+from raytracer.settings import RenderSettings
 from raytracer.world import flatten
 
 # A camera at the origin looking down -z (n = 1), a sphere filling the middle of the view.
@@ -33,7 +34,7 @@ ALL_INSTANCES = "(I a1 amb) (I d1 sun) (I p1 lamp (T 0 4 0))"
 
 
 def plan_of(s, spp=4, depth=3, **kwargs):
-    return make_plan(flatten(s), spp=spp, depth=depth, **kwargs)
+    return make_plan(flatten(s), RenderSettings(spp=spp, depth=depth, **kwargs))
 
 
 def rays(s, size=(12, 12), spp=4, depth=3, **kwargs):
@@ -44,7 +45,7 @@ def rays(s, size=(12, 12), spp=4, depth=3, **kwargs):
 def test_a_scene_without_mirrors_traces_no_bounce_rays():
     s = scene("(ma .2) (ml .5) (ms .5) (msp 10) (mr 0)", ALL_LIGHTS, ALL_INSTANCES)
     plan = plan_of(s)
-    assert not plan.bounce and plan.depth == 0 and "bounce" not in plan.effects
+    assert plan.depth == 0 and "bounce" not in plan.effects
     result, counts = rays(s)
     assert counts["bounce"] == 0 and counts["shadow"] > 0
     assert result.image.max() > 0.1
@@ -52,14 +53,14 @@ def test_a_scene_without_mirrors_traces_no_bounce_rays():
 
 def test_mr_defaults_to_ms_so_a_specular_material_is_a_mirror():
     s = scene("(ma .2) (ml .5) (ms .5) (msp 10)", ALL_LIGHTS, ALL_INSTANCES)
-    assert plan_of(s).bounce
+    assert plan_of(s).depth == 3
 
 
 def test_depth_zero_traces_no_bounce_rays():
     s = scene("(ma .2) (ml .5) (ms .5) (msp 10) (mr .5)", ALL_LIGHTS, ALL_INSTANCES)
-    assert plan_of(s, depth=3).bounce
+    assert plan_of(s, depth=3).depth == 3
     plan = plan_of(s, depth=0)
-    assert not plan.bounce and plan.depth == 0
+    assert plan.depth == 0 and "bounce" not in plan.effects
     _, counts = rays(s, depth=0)
     assert counts["bounce"] == 0
     _, counts = rays(s, depth=1)
@@ -68,7 +69,7 @@ def test_depth_zero_traces_no_bounce_rays():
 
 def test_an_unused_mirror_material_does_not_turn_bounces_on():
     s = scene("(ma .2) (ml .5) (mr 0)", ALL_LIGHTS, ALL_INSTANCES, "(Material shiny (mr 1))")
-    assert not plan_of(s).bounce
+    assert plan_of(s).depth == 0
 
 
 def test_no_specular_pass_without_ms():
@@ -116,23 +117,27 @@ def test_black_lights_are_dropped():
     assert counts["shadow"] == 0
 
 
-def test_falloff_only_where_an_active_point_light_has_it():
+def test_black_point_lights_get_no_pass():
     flat_lamp = "(Light lamp (type 2) (color 1 1 1) (falloff 0))"
     dark_far = "(Light far (type 2) (color 0 0 0) (falloff 2))"
     s = scene("(ml .5) (mr 0)", flat_lamp + dark_far, "(I p1 lamp (T 0 4 0)) (I p2 far)")
-    assert not plan_of(s).falloff
-    s = scene("(ml .5) (mr 0)", LAMP, "(I p1 lamp (T 0 4 0))")
-    assert plan_of(s).falloff
+    assert plan_of(s).point == (0,)
 
 
-def test_reduce_only_with_more_than_one_sample_per_pixel():
-    s = scene("(ma .7) (mr 0)", AMB, "(I a1 amb)")
-    assert not plan_of(s, spp=1).reduce
-    assert plan_of(s, spp=4).reduce
+def test_every_field_of_the_plan_is_a_branch_the_integrator_takes():
+    # No label-only fields: each one is read by raytracer.integrator.
+    from dataclasses import fields
+    from pathlib import Path
+
+    import raytracer.integrator
+
+    source = Path(raytracer.integrator.__file__).read_text()
+    for f in fields(make_plan(flatten(scene("(ma .7)", AMB, "(I a1 amb)")), RenderSettings())):
+        assert f"plan.{f.name}" in source, f.name
 
 
 def test_effects_names_of_a_scene_with_everything(course_scene):
-    plan = make_plan(flatten(load_scene(course_scene("scene1.scd"))), spp=4, depth=3)
+    plan = make_plan(flatten(load_scene(course_scene("scene1.scd"))), RenderSettings(depth=3))
     assert plan.effects == [
         "camera",
         "ambient",
@@ -142,9 +147,7 @@ def test_effects_names_of_a_scene_with_everything(course_scene):
         "directional_shadows",
         "point_lights",
         "point_shadows",
-        "falloff",
         "bounce",
-        "reduce",
     ]
     assert plan.depth == 3 and str(plan).startswith("passes: camera, ambient")
 
@@ -156,15 +159,15 @@ def test_camera_rays_are_pixels_times_spp():
         assert counts["camera"] == size[0] * size[1] * spp
 
 
-def test_force_all_runs_every_pass_and_changes_nothing():
+def test_exhaustive_runs_every_pass_and_changes_nothing():
     s = scene("(ma .2) (ml .5) (mr 0)", ALL_LIGHTS, ALL_INSTANCES)
     planned = plan_of(s)
-    forced = plan_of(s, force_all=True)
-    assert not planned.specular and not planned.bounce
-    assert forced.specular and forced.bounce and forced.falloff and forced.reduce
+    forced = plan_of(s, exhaustive=True)
+    assert not planned.specular and planned.depth == 0
+    assert forced.specular and forced.depth == 3 and forced.exhaustive
     assert set(planned.effects) < set(forced.effects)
     a, counts_a = rays(s, spp=4)
-    b, counts_b = rays(s, spp=4, force_all=True)
+    b, counts_b = rays(s, spp=4, exhaustive=True)
     assert np.array_equal(a.image, b.image)
     assert b.plan == forced and counts_a["camera"] == counts_b["camera"]
 
@@ -182,6 +185,6 @@ def test_the_plan_never_changes_the_image(material):
     dark = "(Light dark (type 1) (color 0 0 0))"
     s = scene(material, ALL_LIGHTS + dark, ALL_INSTANCES + " (I dk dark)")
     a = render_full(s, size=(10, 10), spp=4, depth=2).image
-    b = render_full(s, size=(10, 10), spp=4, depth=2, force_all=True).image
+    b = render_full(s, size=(10, 10), spp=4, depth=2, exhaustive=True).image
     assert np.array_equal(a, b)
     assert a.max() > 0

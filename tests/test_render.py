@@ -28,12 +28,12 @@ from raytracer.render import (
     BYTES_PER_RAY,
     MAX_TILE_RAYS,
     MIN_TILE_RAYS,
-    make_settings,
     render_full,
     render_terms,
     tile_grid,
 )
 from raytracer.scene import load_scene, parse_scene
+from raytracer.settings import OPTIONS, RenderSettings
 from raytracer.world import flatten
 
 DEPTH0_TOLERANCE = 1e-9
@@ -366,9 +366,8 @@ def mirror_pixels(scene, size, spp):
     k = math.isqrt(spp)
     tile = Tile(0, 0, *size)
     origin, direction, sample = camera_rays(world.camera, tile, size, k)
-    hits = raytracer.cast_rays(world, origin.ravel(), direction.T)
-    material = np.where(hits.prim >= 0, world.spheres.material[np.maximum(hits.prim, 0)], -1)
-    mirror = (material >= 0) & (world.materials.mr[material] > 0)
+    hits = raytracer.cast_rays(world, origin.ravel(), direction)
+    mirror = (hits.material >= 0) & (world.materials.mr[hits.material] > 0)
     row, column = np.divmod(sample, size[0] * k)
     out = np.zeros((size[1], size[0]), dtype=bool)
     out[row[mirror] // k, column[mirror] // k] = True
@@ -424,8 +423,8 @@ BIG = (96, 96)  # 4 tiles at spp 4 with any number of workers
 
 
 def test_the_test_image_is_cut_into_several_tiles():
-    assert len(tile_grid(make_settings(size=BIG, spp=4))) > 1
-    assert len(tile_grid(make_settings(size=BIG, spp=4), workers=2)) > 1
+    assert len(tile_grid(RenderSettings(size=BIG, spp=4))) > 1
+    assert len(tile_grid(RenderSettings(size=BIG, spp=4, workers=2))) > 1
 
 
 def test_one_and_two_workers_give_identical_images():
@@ -485,15 +484,14 @@ def coverage(tiles, width, height):
 @pytest.mark.parametrize("spp", [1, 4, 9, 16])
 @pytest.mark.parametrize("workers", [1, 3])
 def test_tiles_cover_the_image_exactly_once(size, spp, workers):
-    tiles = tile_grid(make_settings(size=size, spp=spp), workers=workers)
+    tiles = tile_grid(RenderSettings(size=size, spp=spp, workers=workers))
     assert np.all(coverage(tiles, *size) == 1)
 
 
 @pytest.mark.parametrize("memory", [None, 1, 8 * 2**20, 64 * 2**20, 2**34])
 @pytest.mark.parametrize("spp", [1, 4, 16, 64])
 def test_tiles_respect_the_memory_budget(memory, spp):
-    settings = make_settings(size=(1920, 1080), spp=spp)
-    tiles = tile_grid(settings, memory=memory)
+    tiles = tile_grid(RenderSettings(size=(1920, 1080), spp=spp, memory=memory))
     # A tile holds at most memory / BYTES_PER_RAY sample rays, never fewer than
     # MIN_TILE_RAYS (below that, per-pass overhead dominates) nor more than MAX_TILE_RAYS.
     budget = 256 * 2**20 if memory is None else memory
@@ -520,28 +518,6 @@ def test_every_course_scene_renders(course_scene, course_scd):
 # Settings and the API
 
 
-@pytest.mark.parametrize(
-    "options, message",
-    [
-        ({"spp": 5}, "perfect square"),
-        ({"spp": 0}, "perfect square"),
-        ({"size": (0, 5)}, "at least 1x1"),
-        ({"size": (5, -1)}, "at least 1x1"),
-        ({"depth": -1}, "negative"),
-        ({"dtype": np.int32}, "float32 or float64"),
-    ],
-)
-def test_bad_settings_are_refused(options, message):
-    with pytest.raises(ValueError, match=message):
-        make_settings(**options)
-
-
-def test_make_settings_defaults():
-    s = make_settings()
-    assert (s.width, s.height, s.samples, s.spp, s.depth) == (512, 512, 2, 4, 3)
-    assert s.dtype == np.float64 and not s.jitter and s.seed == 0
-
-
 def test_render_takes_a_path_a_scene_or_a_world(course_scene):
     path = course_scene("scene1.scd")
     scene = load_scene(path)
@@ -557,7 +533,7 @@ def test_render_full_reports_plan_and_rays():
     result = render_full(parse_scene(MIRRORS), size=(10, 8), spp=4, depth=2)
     assert result.stats.rays["camera"] == 10 * 8 * 4
     assert result.stats.rays["bounce"] > 0 and result.stats.rays["shadow"] > 0
-    assert result.plan.bounce and result.plan.depth == 2
+    assert "bounce" in result.plan.effects and result.plan.depth == 2
     assert result.seconds > 0 and result.terms is None
 
 
@@ -579,9 +555,14 @@ def test_the_public_api():
     keyword = inspect.Parameter.KEYWORD_ONLY
     time = inspect.signature(raytracer.load_scene).parameters["time"]
     assert time.kind is keyword and time.default == 0.0
-    options = inspect.signature(raytracer.render).parameters
+    # render, render_terms and render_full take the settings type and its fields.
+    for function in (raytracer.render, raytracer.render_terms, raytracer.render_full):
+        parameters = inspect.signature(function).parameters
+        assert "settings" in parameters
+        assert parameters["options"].kind is inspect.Parameter.VAR_KEYWORD
+    assert {"size", "spp", "depth", "dtype", "jitter", "seed", "workers"} <= OPTIONS
     for name, default in [("size", (512, 512)), ("spp", 4), ("depth", 3)]:
-        assert options[name].kind is keyword and options[name].default == default
+        assert getattr(RenderSettings(), name) == default
 
 
 def test_load_scene_time_feeds_expressions(tmp_path):

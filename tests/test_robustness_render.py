@@ -14,7 +14,8 @@
 Scenes are written inline (no course files needed). "Lit" questions are answered with
 :func:`raytracer.render.render_terms`: where nothing can occlude a light, its diffuse
 term must be non-zero at every pixel whose primary hit faces it (``n.l > 0.05``, the
-normal from :func:`raytracer.intersect.cast_rays` on the SPEC.md section 2 sample ray).
+normal from :func:`raytracer.cast_rays` on the SPEC.md section 2 sample ray, turned to face
+the ray, as the renderer shades with it).
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ import warnings
 import numpy as np
 import pytest
 
+from raytracer import cast_rays
 from raytracer.errors import RenderWarning
-from raytracer.intersect import cast_rays
 from raytracer.render import render, render_terms
 from raytracer.scene import parse_scene
 from raytracer.world import flatten
@@ -45,7 +46,7 @@ def strict_render(text: str, **options):
 
 
 def sample_rays(world, width: int, height: int):
-    """The one-sample-per-pixel rays of SPEC.md section 2: ``(eye, directions (H*W, 3))``."""
+    """The one-sample-per-pixel rays of SPEC.md section 2: ``(eye (3,), directions (3, H*W))``."""
     cam = world.camera
     x, y = np.meshgrid(np.arange(width), np.arange(height))
     u = ((x + 0.5) / width).reshape(-1, 1)
@@ -53,7 +54,7 @@ def sample_rays(world, width: int, height: int):
     point = (1 - u) * ((1 - v) * cam.lower_left + v * cam.upper_left) + u * (
         (1 - v) * cam.lower_right + v * cam.upper_right
     )
-    return cam.eye, point - cam.eye
+    return cam.eye, (point - cam.eye).T
 
 
 def primary_hits(world, width, height):
@@ -62,13 +63,17 @@ def primary_hits(world, width, height):
 
 
 def facing_light(hits, to_light, shape):
-    """``n.l`` per pixel (-1 where the primary ray missed); ``to_light`` is (N, 3) or (3,)."""
-    cos = np.einsum("ij,ij->i", hits.normal, np.broadcast_to(to_light, hits.normal.shape))
+    """``n.l`` per pixel (-1 where the primary ray missed); ``to_light`` is (3, N) or (3,).
+
+    ``n`` is the hit's normal turned to face the ray (the one the renderer shades with).
+    """
+    to_light = np.asarray(to_light).reshape(3, -1)
+    cos = np.einsum("in,in->n", hits.normal, np.broadcast_to(to_light, hits.normal.shape))
     return np.where(hits.prim >= 0, cos, -1.0).reshape(shape)
 
 
-def unit_rows(v):
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+def unit_columns(v):
+    return v / np.linalg.norm(v, axis=0, keepdims=True)
 
 
 # --------------------------------------------------------------------------------------
@@ -253,7 +258,7 @@ def test_a_light_on_a_surface_lights_what_is_outside(name):
     hits = primary_hits(world, 33, 33)
     lamp = world.lights.point_position[0]
     upper = (hits.prim == 1).reshape(33, 33)
-    to_lamp = unit_rows(lamp - np.nan_to_num(hits.point))
+    to_lamp = unit_columns(lamp[:, None] - np.nan_to_num(hits.point))
     faces = upper & (facing_light(hits, to_lamp, (33, 33)) > 0.05)
     assert faces.sum() >= 20
     assert (terms["diffuse"].sum(axis=2)[faces] > 0).all()
@@ -436,7 +441,7 @@ def test_seam_between_wall_spheres_is_lit(view):
     prim = hits.prim.reshape(size, size)
     assert set(np.unique(prim)) == {0, 1}, "the view must show both walls"
     lamp = world.lights.point_position[0]
-    cos = facing_light(hits, unit_rows(lamp - hits.point), (size, size))
+    cos = facing_light(hits, unit_columns(lamp[:, None] - hits.point), (size, size))
     diffuse = terms["diffuse"].sum(axis=2)
     dark = (cos > 0.05) & (diffuse <= 0)
     assert not dark.any(), f"{dark.sum()} pixels facing the lamp are in shadow"

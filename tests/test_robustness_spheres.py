@@ -20,6 +20,16 @@ tangency. Bulk data inside one example (many spawned directions per hit) comes f
 numpy generator seeded by hypothesis, so a failure still shrinks to a reproducible
 seed.
 
+Which modules: most tests call the kernels :mod:`raytracer.shapes.spheres` and
+:mod:`raytracer.shapes.ellipsoids` directly; the end-to-end ones (B4 through the
+:class:`~raytracer.aggregate.Aggregate` and ``SurfaceHits.spawn``, the B5 shells,
+:func:`raytracer.cast_rays` on degenerate rays, the loader refusing zero radii) sit beside
+them in each bar's section, and every test shares the exact-arithmetic oracle and the
+strategies below, so the file is kept whole, organised by the bar rather than by module.
+Spawned origins come from :func:`raytracer.hits.offset_origin` with each ray's direction
+(the side by ``sign(n . w)``), through the aggregate from ``SurfaceHits.spawn`` with
+``same_side=True``, the integrator's rule for mirror and shadow rays.
+
 Floating-point exceptions: the kernels run under ``invalid``/``divide``/``over`` =
 "raise" (the NaN and inf sources of HC13/HC19); gradual underflow to zero is harmless
 here and left alone.
@@ -37,9 +47,11 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 
+from raytracer import cast_rays, vecmath
+from raytracer.aggregate import Aggregate
 from raytracer.errors import SceneError
-from raytracer.intersect import Geometry, Hits, cast_rays
-from raytracer.lights import offset_origin
+from raytracer.hits import offset_origin
+from raytracer.rays import Rays, ShadowBatch
 from raytracer.scene import parse_scene
 from raytracer.shapes import ellipsoids, spheres
 from raytracer.world import flatten
@@ -374,6 +386,27 @@ def facing_dot(normal, w):
     return np.einsum("im,imk->mk", normal, w.astype(np.float64))
 
 
+def spawn(s, w):
+    """Rays ``w (3, M, K)`` spawned from the M hits of a Surface ``s`` (outward normals).
+
+    Each origin is moved off the surface to the side its ray leaves to, by
+    :func:`raytracer.hits.offset_origin` (what ``SurfaceHits.spawn`` does): outwards
+    where ``n.w >= 0`` in the working precision. Returns ``(origins (3, M, K), leaving
+    (M, K))``: ``leaving`` marks the rays with ``w.n > 0`` (in float64, as
+    :func:`spawn_directions` promises them) that the rule sends out. The rule may send such
+    a ray in only where its ``w.n`` is within the dot product's rounding (``<= 8 eps``) of
+    0: a ray in the tangent plane to working precision (float32 has many, with ``w.n``
+    down to 1e-16), which the renderer then treats as a transmitted ray.
+    """
+    n = s.normal[:, :, None]
+    origins = offset_origin(s.point[:, :, None], n, s.band[:, None], w)
+    cos = facing_dot(s.normal, w)
+    sent_out = vecmath.dot(n, w) >= 0  # the test offset_origin makes
+    misjudged = (cos > 0) & ~sent_out
+    assert not (misjudged & (cos > 8 * np.finfo(w.dtype).eps)).any()
+    return origins, (cos > 0) & sent_out
+
+
 def ray(c, r, o, d):
     """An explicit example for the ``sphere_rays`` strategies."""
     return (
@@ -582,10 +615,9 @@ def _sphere_hits(c, r, rng, n, dtype=np.float64):
 
 def _assert_no_rehit(c, r, s, rng, per_hit, dtype):
     w = spawn_directions(s.normal, rng, per_hit)
-    leaving = facing_dot(s.normal, w) > 0
+    origins, leaving = spawn(s, w)
     m, n = leaving.shape
-    origin = offset_origin(s.point, s.normal, s.band)
-    origins = np.broadcast_to(origin[:, :, None], (3, m, n)).reshape(3, -1)
+    origins = origins.reshape(3, -1)
     band = np.broadcast_to(s.band[:, None], (m, n)).ravel()
     with np.errstate(**NAN_SOURCES):
         t = spheres.intersect(
@@ -614,7 +646,7 @@ def _assert_no_rehit(c, r, s, rng, per_hit, dtype):
 def test_spawned_rays_never_rehit_their_sphere(c, r, seed):
     """B4/HC3: 0 re-hits over 32 hits x 48 directions (a third grazing down to w.n = 1e-16).
 
-    The spawned ray is what the tracer makes: origin ``offset_origin(p, n, band)``,
+    The spawned ray is what the tracer makes: origin ``offset_origin(p, n, band, w)``,
     ``t_min = band`` (integrator.py). Radii 1e-4..1e4, ``|c|`` up to 1e6.
     """
     rng = np.random.default_rng(seed)
@@ -657,13 +689,12 @@ def test_spawned_rays_never_rehit_their_ellipsoid(maps, seed):
         assert np.isfinite(t).all()  # HC9: aimed at interior points, every ray hits
         s = ellipsoids.surface(np.broadcast_to(world, (n, 3, 4)), a, o, d, t)
     w = spawn_directions(s.normal, rng, 48)
-    leaving = facing_dot(s.normal, w) > 0
-    origin = offset_origin(s.point, s.normal, s.band)
+    origins, leaving = spawn(s, w)
     k = w.shape[2]
     with np.errstate(**NAN_SOURCES):
         t2 = ellipsoids.intersect(
             np.broadcast_to(inverse, (n * k, 3, 4)),
-            np.repeat(origin, k, axis=1),
+            origins.reshape(3, -1),
             w.reshape(3, -1),
             np.repeat(s.band, k),
             np.inf,
@@ -672,24 +703,26 @@ def test_spawned_rays_never_rehit_their_ellipsoid(maps, seed):
     assert not rehit.any(), f"{rehit.sum()} re-hits, t = {t2[rehit][:5]}"
 
 
-def _spawn_from_geometry(geometry, o, d, rng, per_hit, first_prim=None):
-    """Hits through ``Geometry`` and the integrator's spawned rays from them.
+def _spawn_from_aggregate(aggregate, o, d, rng, per_hit, first_prim=None):
+    """Hits through the ``Aggregate`` and the integrator's spawned rays from them.
 
     Returns ``(origins, directions, t_min, leaving)``: for each hit, ``per_hit``
-    directions, origin ``offset_origin(p, n, band)`` on the side of the geometric normal
-    facing the incoming ray, ``t_min = band`` (SPEC.md section 3, integrator.py), and
-    whether ``w.n > 0``.
+    directions, origin ``SurfaceHits.spawn(w, same_side=True)`` (the integrator's rule for
+    mirror and shadow rays: on the side of the geometric normal facing the incoming ray),
+    ``t_min = band`` (SPEC.md section 3, integrator.py), and whether ``w.n > 0``.
     """
-    hits = geometry.closest(o, d)
-    keep = hits.prim >= 0 if first_prim is None else hits.prim == first_prim
-    o, d = o[:, keep], d[:, keep]
-    s = geometry.surface(o, d, Hits(hits.t[keep], hits.prim[keep]))
-    n = np.where(np.einsum("in,in->n", s.geometric, d) > 0, -1.0, 1.0) * s.geometric
+    rays = Rays(o, d)
+    hits = aggregate.intersect_closest(rays)
+    keep = np.flatnonzero(hits.prim >= 0 if first_prim is None else hits.prim == first_prim)
+    s = aggregate.surface(rays.take(keep), hits.take(keep))
+    n = s.geometric  # faces the incoming ray
+    assert (vecmath.dot(n, s.view) <= 0).all()
     w = spawn_directions(n, rng, per_hit)
     k = w.shape[2]
-    origin = np.repeat(offset_origin(s.point, n, s.band), k, axis=1)
+    # One ray per hit at a time, as the integrator spawns them.
+    origin = np.stack([s.spawn(w[:, :, j], same_side=True) for j in range(k)], axis=2)
     leaving = (facing_dot(n, w) > 0).ravel()
-    return origin, w.reshape(3, -1), np.repeat(s.band, k), leaving
+    return origin.reshape(3, -1), w.reshape(3, -1), np.repeat(s.band, k), leaving
 
 
 @BULK
@@ -701,22 +734,23 @@ def _spawn_from_geometry(geometry, o, d, rng, per_hit, first_prim=None):
 )
 @example(c=np.full(3, 1e4), r=1.0, ellipsoid=False, seed=0)
 @example(c=np.full(3, 1e4), r=1e-2, ellipsoid=True, seed=0)
-def test_spawned_rays_leave_cleanly_through_geometry(c, r, ellipsoid, seed):
-    """B4 end to end: Geometry hits, the integrator's spawn rule, no re-hit.
+def test_spawned_rays_leave_cleanly_through_the_aggregate(c, r, ellipsoid, seed):
+    """B4 end to end: Aggregate hits, the integrator's spawn rule, no re-hit.
 
-    ``Geometry.occluded(offset_origin(p, n, band), w, band, inf)`` is False for every
-    ``w.n > 0``, for a round sphere and for an ellipsoid (scales r x (1, 3, 0.2)).
+    ``intersect_any(ShadowBatch(spawn(w), w, band, inf))`` is False and
+    ``intersect_closest`` finds nothing for every ``w.n > 0``, for a round sphere and for
+    an ellipsoid (scales r x (1, 3, 0.2)).
     """
     rng = np.random.default_rng(seed)
     linear = r * (np.diag([1.0, 3.0, 0.2]) if ellipsoid else np.eye(3))
     world = make_world(np.concatenate([linear, c[:, None]], axis=1)[None])
-    geometry = Geometry(world)
-    o, d = rays_at_ellipsoid(world.spheres.world_from_object[0], rng, 64)
-    origin, w, t_min, leaving = _spawn_from_geometry(geometry, o, d, rng, 24, first_prim=0)
+    aggregate = Aggregate(world)
+    o, d = rays_at_ellipsoid(world.shapes[0].world_from_object[0], rng, 64)
+    origin, w, t_min, leaving = _spawn_from_aggregate(aggregate, o, d, rng, 24, first_prim=0)
     assert leaving.size == 64 * 24  # every camera ray hit
     with np.errstate(**NAN_SOURCES):
-        blocked = geometry.occluded(origin, w, t_min, np.inf)
-        hit = geometry.closest(origin, w, t_min, np.inf)
+        blocked = aggregate.intersect_any(ShadowBatch(origin, w, t_min, np.inf))
+        hit = aggregate.intersect_closest(Rays(origin, w, t_min, np.inf))
     assert not (blocked & leaving).any()
     assert not ((hit.prim >= 0) & leaving).any()
 
@@ -728,15 +762,15 @@ def test_spawned_rays_leave_cleanly_through_geometry(c, r, ellipsoid, seed):
 def _assert_shell_holds(c, r, outer, seed):
     """Spawned rays from the inner sphere of two concentric ones all hit the outer one."""
     world = make_world([round_sphere_map(c, r), round_sphere_map(c, outer)])
-    geometry = Geometry(world)
+    aggregate = Aggregate(world)
     rng = np.random.default_rng(seed)
     # Rays from outside the shell would hit it first: start them between the two.
     o = c[:, None] + (r + 0.5 * (outer - r)) * normalize(rng.normal(size=(3, 48)))
     d = normalize(c[:, None] + r * 0.99 * normalize(rng.normal(size=(3, 48))) - o)
-    origin, w, t_min, leaving = _spawn_from_geometry(geometry, o, d, rng, 24, first_prim=0)
+    origin, w, t_min, leaving = _spawn_from_aggregate(aggregate, o, d, rng, 24, first_prim=0)
     assert leaving.sum() >= 8 * 24
     with np.errstate(**NAN_SOURCES):
-        hit = geometry.closest(origin, w, t_min, np.inf)
+        hit = aggregate.intersect_closest(Rays(origin, w, t_min, np.inf))
     wrong = leaving & (hit.prim != 1)
     assert not wrong.any(), f"{wrong.sum()} rays leaked (prims {np.unique(hit.prim[wrong])})"
 
@@ -800,12 +834,12 @@ def test_thin_ellipsoid_shell_is_never_missed(maps, g, seed):
     o, d, t = o[:, keep], d[:, keep], t[keep]
     s = ellipsoids.surface(np.broadcast_to(world, (m, 3, 4)), a[:m], o, d, t)
     w = spawn_directions(s.normal, rng, 24)
-    leaving = facing_dot(s.normal, w) > 0
+    origins, leaving = spawn(s, w)
     k = w.shape[2]
     with np.errstate(**NAN_SOURCES):
         t2 = ellipsoids.intersect(
             np.broadcast_to(outer, (m * k, 3, 4)),
-            np.repeat(offset_origin(s.point, s.normal, s.band), k, axis=1),
+            origins.reshape(3, -1),
             w.reshape(3, -1),
             np.repeat(s.band, k),
             np.inf,
@@ -822,8 +856,9 @@ def test_thin_ellipsoid_shell_is_never_missed(maps, g, seed):
 def test_rays_entering_the_sphere_find_its_far_side(case, seed):
     """HC7: from a hit, a ray spawned *into* the sphere (refraction) hits it once more.
 
-    Offset inwards (``offset_origin(p, -n, band)``, ``t_min = band``), every direction
-    with ``w.n < 0`` finds the exact far root, to within
+    Offset to the side the ray goes to (``offset_origin(p, n, band, w)``, inwards for
+    ``w.n < 0``; ``t_min = band``), every direction with ``w.n < 0`` finds the exact far
+    root, to within
     ``8u t* + 8u(|f| + r)(|f| + r + |c|) / t*``: the chord of a grazing entry
     ``t* = 2 sqrt(r^2 - b^2)`` is ill-conditioned, the discriminant being known to
     ``~4u(|f| + r)^2`` absolutely and shifted by ``2r u|c|`` through the rounding of f.
@@ -834,11 +869,15 @@ def test_rays_entering_the_sphere_find_its_far_side(case, seed):
     s = sphere_surface(c, r, o, d, t)
     rng = np.random.default_rng(seed)
     w = -spawn_directions(s.normal, rng, 4)[:, 0, :]
-    inward = -s.normal
-    origin = offset_origin(s.point, inward, s.band)[:, 0]
+    # The side each ray leaves to, by the same test offset_origin makes.
+    entering = vecmath.dot(s.normal, w) < 0
+    origins = offset_origin(s.point, s.normal, s.band, w)
+    assert entering.any()
     for j in range(w.shape[1]):
-        if not float(w[:, j] @ inward[:, 0]) > 0:
+        if not entering[j]:
             continue
+        origin = origins[:, j]
+        assert np.array_equal(origin, s.point[:, 0] - s.band[0] * s.normal[:, 0])
         exact = exact_sphere(c, r, origin, w[:, j])
         assert exact.f_norm < exact.radius, "the inward offset left the origin outside"
         t_star = exact.nearest()
@@ -932,8 +971,11 @@ def test_zero_directions_never_hit_and_never_nan():
         [round_sphere_map((0, 0, 0), 1.0), np.array([[1.0, 0, 0, 5], [0, 2, 0, 0], [0, 0, 3, 0]])]
     )
     with np.errstate(**NAN_SOURCES):
+        # Component-major: one ray per column.
         hits = cast_rays(
-            world, [[0, 0, 0], [0, 0, 5], [5, 0, 0]], [[0, 0, 0], [0, 0, 0], [-0.0, 0, 0]]
+            world,
+            np.array([[0, 0, 0], [0, 0, 5], [5, 0, 0]], float).T,
+            np.array([[0, 0, 0], [0, 0, 0], [-0.0, 0, 0]]).T,
         )
         assert hits.prim.tolist() == [-1, -1, -1] and np.isinf(hits.t).all()
         t = ellipsoids.intersect(
@@ -950,9 +992,10 @@ def test_poles_give_finite_unit_normals():
     o = [[0, 0, 0], [0, 0, 0], [0, 0, 5], [9, 0, 0], [9, 0, 10]]
     d = [[0, 0, 1], [0, 0, -1], [-0.0, 0.0, -1], [0, 0, 1], [0, 0, -1]]
     with np.errstate(**NAN_SOURCES):
-        hits = cast_rays(world, o, d)
+        hits = cast_rays(world, np.array(o, float).T, np.array(d, float).T)
     assert (hits.prim >= 0).all()
-    assert np.allclose(np.abs(hits.normal[:, 2]), 1.0, rtol=0, atol=4 * U64)
+    # Turned to face the ray (the first two rays hit the sphere from inside): |n_z| = 1.
+    assert np.allclose(np.abs(hits.normal[2]), 1.0, rtol=0, atol=4 * U64)
     assert np.isfinite(hits.point).all()
 
 

@@ -2,18 +2,23 @@
 
 Everything here runs the quick mode and checks plumbing and sanity by ray counts
 and errors. No test looks at a timing: times are measurements, not properties.
+The plot needs matplotlib (the ``notebooks`` extra): its test skips without it,
+and the study itself must work without it (CSV and summary, no plot).
 """
 
 import csv
 import itertools
 import math
 import re
+import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from raytracer.errors import SceneWarning
+from raytracer.render import as_world
 from raytracer.study import (
     BVH_TOLERANCE,
     COLUMNS,
@@ -113,6 +118,12 @@ def test_one_row_per_knob_and_value_with_every_column(study):
     assert study.size == QUICK_SIZE and study.repeat == 1
     assert (study.reference.spp, study.reference.depth) == (64, 6)
     assert study.warnings == []
+
+
+def test_the_study_reports_the_worlds_primitives_per_kind(study, scene_file):
+    counts = as_world(scene_file).primitive_counts()
+    assert study.primitives == dict(counts)
+    assert sum(study.primitives.values()) == 3 + 24  # three large spheres, 24 small ones
 
 
 def test_camera_rays_are_pixels_times_samples(study):
@@ -287,7 +298,7 @@ def test_short_labels():
 # Outputs
 
 
-def test_outputs_are_written(study, tmp_path):
+def test_csv_and_summary_are_written(study, tmp_path):
     written = write_outputs(study, tmp_path / "out")
     with written["csv"].open() as f:
         reader = csv.reader(f)
@@ -310,12 +321,13 @@ def test_outputs_are_written(study, tmp_path):
         "Pareto front",
     ):
         assert text in summary
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        assert "plot" not in written
-    else:
-        assert written["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_plot_is_a_png(study, tmp_path):
+    pytest.importorskip("matplotlib")
+    written = write_outputs(study, tmp_path)
+    assert written["plot"] == tmp_path / "pareto.png"
+    assert written["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_without_matplotlib_the_plot_is_skipped_with_a_note(study, tmp_path, monkeypatch, capsys):
@@ -337,7 +349,8 @@ def test_cli_runs_the_quick_study(scene_file, tmp_path, capsys):
     stdout, stderr = capsys.readouterr()
     assert stdout.startswith("Accuracy versus time: grid.scd at 32x32 (--quick), median of 1")
     assert str(out / "study.csv") in stdout
-    assert stderr == ""
+    # --quiet: nothing on stderr, but for the note that the plot needs matplotlib.
+    assert [line for line in stderr.splitlines() if "matplotlib is not installed" not in line] == []
     assert (out / "study.csv").is_file() and (out / "summary.txt").is_file()
 
 
@@ -366,11 +379,27 @@ def test_cli_reports_a_missing_file(tmp_path, capsys):
     assert "cannot read scene file" in capsys.readouterr().err
 
 
+def test_python_dash_m_raytracer_study_runs(tmp_path):
+    """The package's ``__main__``: the command a user types, in a fresh process."""
+    done = subprocess.run(
+        [sys.executable, "-m", "raytracer.study", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=Path(__file__).resolve().parents[1],
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage: python -m raytracer.study")
+
+
 def test_cli_help_documents_every_flag(capsys):
     with pytest.raises(SystemExit) as info:
         main(["--help"])
     assert info.value.code == 0
     text = capsys.readouterr().out
+    flags = {flag for action in build_parser()._actions for flag in action.option_strings}
+    expected = {"-h", "--help", "--out", "--size", "--repeat", "--quick", "--workers", "--quiet"}
+    assert flags == expected  # every flag of the single-module study is kept
     for action in build_parser()._actions:
         for flag in action.option_strings:
             assert flag in text

@@ -110,7 +110,7 @@ def _sphere_matrices(group_text):
         "(Material m (color 1 1 1) (ml 1)) (Sphere s (material m)) (Camera c)\n" + group_text,
         path="t.scd",
     )
-    return flatten(scene).spheres.world_from_object
+    return flatten(scene).of_kind("sphere").world_from_object
 
 
 def test_nested_groups_compose_parent_times_child():

@@ -40,12 +40,13 @@ def test_a_sphere_is_the_unit_sphere_with_the_radius_folded_in():
         "(Material m (color 1 1 1)) (Sphere s (radius 2) (material m)) (Camera c)"
         "(G g (I c1 c) (I s1 s (T 1 2 3))) (Render g)"
     )
-    assert w.spheres.count == 1
+    assert w.of_kind("sphere").count == 1
     np.testing.assert_array_equal(
-        w.spheres.world_from_object[0], [[2, 0, 0, 1], [0, 2, 0, 2], [0, 0, 2, 3]]
+        w.of_kind("sphere").world_from_object[0], [[2, 0, 0, 1], [0, 2, 0, 2], [0, 0, 2, 3]]
     )
     np.testing.assert_allclose(
-        affine(w.spheres.object_from_world[0]) @ affine(w.spheres.world_from_object[0]),
+        affine(w.of_kind("sphere").object_from_world[0])
+        @ affine(w.of_kind("sphere").world_from_object[0]),
         np.eye(4),
         atol=1e-15,
     )
@@ -56,10 +57,10 @@ def test_an_ellipsoid_from_a_scale_and_a_rotation():
         "(Material m (color 1 1 1)) (Sphere s (radius 2) (material m)) (Camera c)"
         "(G g (I c1 c) (I s1 s (S 1 2 3) (R 90 0 0 1) (T 0 0 -5))) (Render g)"
     )
-    m = w.spheres.world_from_object[0]
+    m = w.of_kind("sphere").world_from_object[0]
     # Radius 2 then S: semi-axes 2, 4, 6; the rotation turns x onto y and y onto -x.
     np.testing.assert_allclose(m, [[0, -4, 0, 0], [2, 0, 0, 0], [0, 0, 6, -5]], atol=1e-15)
-    lo, hi = w.spheres.bounds()
+    lo, hi = w.of_kind("sphere").bounds()
     np.testing.assert_allclose(lo[0], [-4, -2, -11], atol=1e-15)
     np.testing.assert_allclose(hi[0], [4, 2, 1], atol=1e-15)
 
@@ -71,7 +72,7 @@ def test_materials_are_indexed_by_the_sphere():
         "(G g (I c1 c) (I x sb) (I y sa) (I z sb)) (Render g)"
     )
     names = w.materials.names
-    assert [names[i] for i in w.spheres.material] == ["b", "a", "b"]
+    assert [names[i] for i in w.of_kind("sphere").material] == ["b", "a", "b"]
     b = names.index("b")
     assert w.materials.color[b].tolist() == [0, 1, 0]
     assert (w.materials.ml[b], w.materials.ms[b], w.materials.mr[b]) == (0.7, 0.2, 0.2)
@@ -222,13 +223,13 @@ def test_a_nearly_singular_transform_warns_with_its_location():
     with pytest.warns(SceneWarning, match=r"^t\.scd:4:15: nearly singular transform") as record:
         w = flatten(scene)
     assert len(record) == 1 and "1e+11" in str(record[0].message)
-    assert w.spheres.count == 1
+    assert w.of_kind("sphere").count == 1
 
 
 def test_a_thin_but_well_conditioned_ellipsoid_gives_no_warning():
     # Condition number 1e6, like the course's floor (S 1000 .001 1000): fine in float64.
     w = flat(HEAD + "(G g (I c1 c) (I s1 s (S 1000 .001 1000)))\n(Render g)")
-    assert w.spheres.count == 1
+    assert w.of_kind("sphere").count == 1
 
 
 def test_a_group_beyond_the_primitive_limit_is_refused_quickly():
@@ -250,7 +251,7 @@ def test_the_primitive_limit_is_inclusive(monkeypatch):
     # Every instanced object counts, the camera too: 1 camera + 4 spheres = 5 objects.
     monkeypatch.setattr(world_module, "MAX_PRIMITIVES", 5)
     four = " ".join(f"(I i{j} s)" for j in range(4))
-    assert flat(HEAD + f"(G g (I c1 c) {four})(Render g)").spheres.count == 4
+    assert flat(HEAD + f"(G g (I c1 c) {four})(Render g)").of_kind("sphere").count == 4
     with pytest.raises(SceneError, match="expands to 6 objects"):
         flatten(parse_scene(HEAD + f"(G g (I c1 c) {four} (I i4 s))(Render g)", path="t.scd"))
 
@@ -260,6 +261,6 @@ def test_five_thousand_nested_groups_flatten_without_recursion_error():
     lines += [f"(G g{k} (I i g{k - 1} (T 0 0 .001)))" for k in range(1, 5000)]
     lines.append("(G root (I c1 c) (I top g4999))\n(Render root)")
     w = flat("\n".join(lines))
-    assert w.spheres.count == 1
+    assert w.of_kind("sphere").count == 1
     # -5 + 4999 * 0.001, up to the rounding of 5000 matrix products.
-    assert w.spheres.world_from_object[0, :, 3] == pytest.approx([0, 0, -0.001], abs=1e-9)
+    assert w.of_kind("sphere").world_from_object[0, :, 3] == pytest.approx([0, 0, -0.001], abs=1e-9)

@@ -1,4 +1,4 @@
-"""A small, safe evaluator for the ``{expr}`` values of scene files (SPEC.md section 1).
+"""A small, safe evaluator for the ``{expr}`` values of scene files (docs/contract.md section 1).
 
 Scene files are untrusted input, so expressions are read by the recursive-descent
 parser below and never by :func:`eval`. The grammar, loosest binding first::

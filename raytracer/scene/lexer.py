@@ -1,4 +1,4 @@
-"""Tokenizer for ``.scd`` scene files (SPEC.md section 1).
+"""Tokenizer for ``.scd`` scene files (docs/contract.md section 1).
 
 A scene file is a stream of five kinds of token: ``(``, ``)``, words (names and
 numbers), ``"strings"`` (file names) and ``{expressions}``. ``#`` starts a comment

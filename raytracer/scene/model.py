@@ -33,7 +33,7 @@ class LightKind(enum.IntEnum):
 
 @dataclass(frozen=True, slots=True)
 class Material:
-    """A Phong material (SPEC.md section 3).
+    """A Phong material (docs/contract.md section 3).
 
     ``mr`` is already resolved: when the file gave none it equals ``ms``.
     ``mt`` and ``mtn`` (transmission, index of refraction) are read and kept.

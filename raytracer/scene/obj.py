@@ -1,6 +1,6 @@
 """Wavefront OBJ meshes: the ``v`` and ``f`` lines the course's ``Include`` reads.
 
-Only geometry is read (SPEC.md section 6): ``v x y z [w]`` lines give vertices
+Only geometry is read (docs/contract.md section 6): ``v x y z [w]`` lines give vertices
 (``w`` and anything after it ignored) and ``f`` lines faces; every other line
 (``vn``, ``vt``, ``g``, ``o``, ``s``, ``usemtl``, ``mtllib``, comments, blank
 lines) is skipped. A face corner ``a``, ``a/b``, ``a//c`` or ``a/b/c`` takes its
@@ -26,7 +26,7 @@ one in the file is reported.
 
 Parsing is a loop over lines that only splits them; the numbers are converted
 by NumPy in one call per kind, and only when that fails is the file searched
-for the culprit to report. The course's 10 000-line teapot loads in about 15 ms.
+for the culprit to report.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Read ``.scd`` scene files into a :class:`~raytracer.scene.model.Scene` (SPEC.md section 1).
+"""Read ``.scd`` files into a :class:`~raytracer.scene.model.Scene` (docs/contract.md section 1).
 
 Reading happens in three passes, none of them recursive, so that no input can
 exhaust Python's stack:
@@ -8,8 +8,11 @@ exhaust Python's stack:
 2. :func:`_detect_dialect` looks at every ``Material`` for the Berkeley keywords
    (``ka kd ks ...``), because they change how the light types are numbered and
    lights may come before materials.
-3. :class:`_Reader` interprets the top-level commands in file order, so that a
-   name can only be used after its definition.
+3. :class:`CommandReader` interprets the top-level commands in file order, so
+   that a name can only be used after its definition. The commands of primitive
+   kinds (``Sphere``, ``Include`` and any registered plugin's) are read by the
+   kinds themselves (:mod:`raytracer.shapes.registry`), through the reader's
+   public methods.
 
 Errors stop the read with a :class:`~raytracer.errors.SceneError` naming file,
 line and column. Warnings (unknown sub-commands, instances of undefined targets,
@@ -50,9 +53,7 @@ from raytracer.scene.model import (
     Light,
     LightKind,
     Material,
-    Mesh,
     Scene,
-    Sphere,
     Transform,
 )
 
@@ -61,7 +62,15 @@ __all__ = ["load_scene", "parse_scene"]
 _NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _NAME = re.compile(r"[A-Za-z0-9_]+")
 
-_COMMANDS = ("Material", "Sphere", "Light", "Camera", "Include", "G", "Render")
+# The format's own commands; the primitive kinds add theirs (registry.kinds()).
+_OWN_COMMANDS = ("Material", "Light", "Camera", "G", "Render")
+
+
+def _commands() -> tuple[str, ...]:
+    from raytracer.shapes import registry
+
+    return (*_OWN_COMMANDS[:1], *(k.command for k in registry.kinds()), *_OWN_COMMANDS[1:])
+
 
 # The Berkeley material keywords and the Stanford ones they stand for.
 _BERKELEY = {
@@ -93,12 +102,18 @@ _LIGHT_KINDS = {
 
 _KIND_NAMES = {
     Material: "a material",
-    Sphere: "a sphere",
-    Mesh: "a mesh",
     Light: "a light",
     Camera: "a camera",
     Group: "a group",
 }
+
+
+def _noun(definition: Definition) -> str:
+    """How messages name a definition: "a sphere", "a group", ..."""
+    from raytracer.shapes import registry
+
+    kind = registry.for_definition(definition)
+    return kind.noun if kind is not None else _KIND_NAMES[type(definition)]
 
 
 # --------------------------------------------------------------------------
@@ -141,6 +156,7 @@ def _describe(item: _Item) -> str:
 
 def _build_tree(tokens: Iterable[Token]) -> list[_List]:
     """Group tokens into the top-level commands, iteratively (any depth is fine)."""
+    known = frozenset(_commands())
     commands: list[_List] = []
     stack: list[_List] = []
     for token in tokens:
@@ -162,7 +178,7 @@ def _build_tree(tokens: Iterable[Token]) -> list[_List]:
         else:
             node = stack[-1]
             nested = len(stack) > 1 and not node.items
-            if nested and token.kind is TokenKind.WORD and token.text in _COMMANDS:
+            if nested and token.kind is TokenKind.WORD and token.text in known:
                 stack[-2].holds_command = True
             node.items.append(token)
     if stack:
@@ -215,7 +231,7 @@ def _detect_dialect(commands: list[_List], warn: Callable[[str, Location], None]
 
 
 @dataclass(frozen=True, slots=True)
-class _Arity:
+class Arity:
     """What a sub-command takes: ``low`` to ``high`` numbers, or one name.
 
     ``args`` names the values for messages, as in ``(color r g b)``.
@@ -230,26 +246,26 @@ class _Arity:
         return f"({key} {self.args})"
 
 
-_ONE = _Arity("x", 1, 1)
-_RGB = _Arity("r g b", 3, 3)
+_ONE = Arity("x", 1, 1)
+_RGB = Arity("r g b", 3, 3)
+# The (material m) sub-command every primitive kind takes.
+MATERIAL = {"material": Arity("m", 1, 1, name=True)}
 
 _MATERIAL_KEYS = {"color": _RGB, **{key: _ONE for key in sorted(_STANFORD)}}
-_SPHERE_KEYS = {"radius": _Arity("r", 1, 1), "material": _Arity("m", 1, 1, name=True)}
-_INCLUDE_KEYS = {"material": _SPHERE_KEYS["material"]}
-_LIGHT_KEYS = {"type": _Arity("k", 1, 1), "color": _RGB, "falloff": _ONE, "deaddistance": _ONE}
+_LIGHT_KEYS = {"type": Arity("k", 1, 1), "color": _RGB, "falloff": _ONE, "deaddistance": _ONE}
 _CAMERA_KEYS = dict.fromkeys(("perspective", "l", "r", "b", "t", "n", "f"), _ONE)
 _TRANSFORM_KEYS = {
-    "T": _Arity("x y z", 2, 3),
-    "S": _Arity("x y z", 2, 3),
-    "R": _Arity("deg ax ay az", 1, 4),
-    "Xform": _Arity("m00 m01 ... m33", 16, 16),
+    "T": Arity("x y z", 2, 3),
+    "S": Arity("x y z", 2, 3),
+    "R": Arity("deg ax ay az", 1, 4),
+    "Xform": Arity("m00 m01 ... m33", 16, 16),
 }
 # Read by the course loader and ignored; any values are accepted.
 _IGNORED_INSTANCE_KEYS = frozenset({"color", "lod"})
 
 
 @dataclass(frozen=True, slots=True)
-class _Sub:
+class Sub:
     """A sub-command that was read: its list, and its values with their tokens."""
 
     node: _List
@@ -257,9 +273,23 @@ class _Sub:
     values: tuple[float | str, ...]
     tokens: tuple[_Item, ...]
 
+    @property
+    def where(self) -> Location:
+        """Where its first value is, for messages about it."""
+        return _where(self.tokens[0]) if self.tokens else self.node.open
 
-class _Reader:
-    """Interprets the top-level commands, in file order."""
+
+class CommandReader:
+    """Interprets the top-level commands, in file order.
+
+    A primitive kind's ``read(reader, node, name)`` (see
+    :class:`raytracer.shapes.registry.ShapeKind`) uses these methods:
+    :meth:`subcommands` to read its ``(key values...)`` lists against a table of
+    :class:`Arity`, :meth:`material_ref` for its ``(material m)`` (the table
+    :data:`MATERIAL`), :meth:`file_name` and :meth:`resolve` for a quoted file
+    name, and :meth:`warn`. ``node.items`` are the command's items (its keyword
+    and name first), ``node.open`` and ``node.close`` its parentheses' locations.
+    """
 
     def __init__(self, folder: Path, time: float, dialect: str) -> None:
         self.folder = folder
@@ -298,7 +328,7 @@ class _Reader:
             raise SceneError(f"expected a name after {after}", node.close or node.open)
         return self.name(node.items[index])
 
-    def values(self, node: _List, key: str, arity: _Arity) -> _Sub:
+    def values(self, node: _List, key: str, arity: Arity) -> Sub:
         given = node.items[1:]
         if len(given) < arity.low:
             what = "name" if arity.name else "number"
@@ -316,7 +346,7 @@ class _Reader:
             )
             given = given[: arity.high]
         read = self.name if arity.name else self.number
-        return _Sub(node, key, tuple(read(item) for item in given), tuple(given))
+        return Sub(node, key, tuple(read(item) for item in given), tuple(given))
 
     # Sub-commands
 
@@ -341,11 +371,11 @@ class _Reader:
         self,
         items: list[_Item],
         command: str,
-        table: dict[str, _Arity],
+        table: dict[str, Arity],
         aliases: dict[str, str] | None = None,
-    ) -> dict[str, _Sub]:
+    ) -> dict[str, Sub]:
         """Read ``(key values...)`` lists; unknown keys warn, a repeated key's last use wins."""
-        found: dict[str, _Sub] = {}
+        found: dict[str, Sub] = {}
         for item in items:
             node, written = self.sub_key(item, command)
             key = (aliases or {}).get(written, written)
@@ -363,7 +393,7 @@ class _Reader:
             found[key] = sub
         return found
 
-    def material_ref(self, subs: dict[str, _Sub], owner: str, name: str, node: _List) -> str:
+    def material_ref(self, subs: dict[str, Sub], owner: str, name: str, node: _List) -> str:
         """Return the name in ``(material m)``, which must be a defined material."""
         sub = subs.get("material")
         if sub is None:
@@ -374,7 +404,7 @@ class _Reader:
             raise SceneError(f"undefined material {material!r}", _where(sub.tokens[0]))
         if not isinstance(target, Material):
             raise SceneError(
-                f"{material!r} is {_KIND_NAMES[type(target)]}, not a material",
+                f"{material!r} is {_noun(target)}, not a material",
                 _where(sub.tokens[0]),
             )
         return material
@@ -396,10 +426,17 @@ class _Reader:
             return
         reader = _READERS.get(keyword)
         if reader is None:
-            hint = next((c for c in _COMMANDS if c.lower() == keyword.lower()), None)
+            from raytracer.shapes import registry
+
+            kind = registry.for_command(keyword)
+            if kind is not None:
+                reader = kind.read
+        if reader is None:
+            commands = _commands()
+            hint = next((c for c in commands if c.lower() == keyword.lower()), None)
             extra = f" (did you mean {hint!r}? commands are case-sensitive)" if hint else ""
             raise SceneError(
-                f"unknown command {keyword!r}{extra}; the commands are {', '.join(_COMMANDS)}",
+                f"unknown command {keyword!r}{extra}; the commands are {', '.join(commands)}",
                 node.items[0].where,
             )
         name = self.name_at(node, 1, f"{keyword!r}")
@@ -436,17 +473,6 @@ class _Reader:
             mtn=get("mtn", 0.0),
             where=node.open,
         )
-
-    def read_sphere(self, node: _List, name: str) -> Sphere:
-        subs = self.subcommands(node.items[2:], "Sphere", _SPHERE_KEYS)
-        radius = 1.0
-        if "radius" in subs:
-            radius = float(subs["radius"].values[0])
-            if radius == 0.0:
-                raise SceneError("radius must not be zero", _where(subs["radius"].tokens[0]))
-        material = self.material_ref(subs, "sphere", name, node)
-        # A negative radius describes the same set of points.
-        return Sphere(name=name, radius=abs(radius), material=material, where=node.open)
 
     def read_light(self, node: _List, name: str) -> Light:
         subs = self.subcommands(node.items[2:], "Light", _LIGHT_KEYS)
@@ -488,26 +514,19 @@ class _Reader:
         }
         return Camera(name=name, where=node.open, **values)
 
-    def read_include(self, node: _List, name: str) -> Mesh:
-        if len(node.items) < 3:
-            raise SceneError(
-                'expected a file name in double quotes after the name, e.g. "mesh.obj"',
-                node.close or node.open,
-            )
-        item = node.items[2]
+    def file_name(self, item: _Item, *, example: str) -> str:
+        """The text of a quoted file name such as ``"mesh.obj"`` (``example``)."""
         if not (isinstance(item, Token) and item.kind is TokenKind.STRING):
             raise SceneError(
-                f'expected a file name in double quotes, e.g. "mesh.obj", got {_describe(item)}',
+                f'expected a file name in double quotes, e.g. "{example}", got {_describe(item)}',
                 _where(item),
             )
         if not item.text.strip():
             raise SceneError("empty file name", item.where)
-        subs = self.subcommands(node.items[3:], "Include", _INCLUDE_KEYS)
-        material = self.material_ref(subs, "include", name, node)
-        return Mesh(name=name, path=self.mesh_path(item.text), material=material, where=node.open)
+        return item.text
 
-    def mesh_path(self, text: str) -> Path:
-        """Resolve an Include path against the scene's folder, falling back on the cwd."""
+    def resolve(self, text: str) -> Path:
+        """Resolve a file name against the scene's folder, falling back on the cwd."""
         beside = self.folder / text
         if not _is_file(beside) and _is_file(Path(text)):
             # The course ran its loader from the folder holding the meshes.
@@ -555,7 +574,7 @@ class _Reader:
             )
         return Instance(name=inst, target=target, transforms=tuple(transforms), where=node.open)
 
-    def read_transform(self, sub: _Sub) -> Transform:
+    def read_transform(self, sub: Sub) -> Transform:
         values = tuple(float(v) for v in sub.values)
         if sub.key in ("T", "S") and len(values) == 2:
             values = (*values, 0.0 if sub.key == "T" else 1.0)
@@ -585,19 +604,15 @@ class _Reader:
         if definition is None:
             raise SceneError(f"undefined group {name!r}", where)
         if not isinstance(definition, Group):
-            raise SceneError(
-                f"{name!r} is {_KIND_NAMES[type(definition)]}, not a group (G ...)", where
-            )
+            raise SceneError(f"{name!r} is {_noun(definition)}, not a group (G ...)", where)
         self.render = (name, node.open)
 
 
-_READERS: dict[str, Callable[[_Reader, _List, str], Definition]] = {
-    "Material": _Reader.read_material,
-    "Sphere": _Reader.read_sphere,
-    "Light": _Reader.read_light,
-    "Camera": _Reader.read_camera,
-    "Include": _Reader.read_include,
-    "G": _Reader.read_group,
+_READERS: dict[str, Callable[[CommandReader, _List, str], Definition]] = {
+    "Material": CommandReader.read_material,
+    "Light": CommandReader.read_light,
+    "Camera": CommandReader.read_camera,
+    "G": CommandReader.read_group,
 }
 
 
@@ -634,7 +649,7 @@ def _parse(text: str, path: str | Path, time: float) -> Scene:
         pending.append(f"{where}: {message}")
 
     dialect = _detect_dialect(commands, warn)
-    reader = _Reader(Path(path).parent, time, dialect)
+    reader = CommandReader(Path(path).parent, time, dialect)
     reader.warnings.extend(pending)
     for command in commands:
         reader.command(command)

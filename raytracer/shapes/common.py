@@ -1,8 +1,6 @@
-"""What every primitive kind shares: rounding-error bounds and the hit surface."""
+"""What the quadric kernels share: rounding-error bounds and the choice of root."""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,33 +16,6 @@ def gamma(n: int, dtype: np.dtype) -> float:
     """
     u = float(np.finfo(dtype).eps) / 2
     return n * u / (1 - n * u)
-
-
-@dataclass(frozen=True)
-class Surface:
-    """What shading and spawned rays need to know about hit points.
-
-    Attributes
-    ----------
-    point : (3, N) float
-        World-space hit points.
-    normal : (3, N) float
-        Unit shading normals, outward (not yet turned to face the ray).
-    band : (N,) float
-        How far a spawned ray's origin must move along the geometric normal to be
-        certainly off the surface, in the arithmetic the intersection tests will
-        do: a bound on the point's rounding error projected on that normal, with a
-        factor of two to spare. A world-space distance.
-    geometric : (3, N) float or None
-        Unit geometric normals, on the same side as ``normal``, where they differ
-        from it (smooth-shaded triangles); None where the shading normal is the
-        geometric one. Spawned rays leave along the geometric normal.
-    """
-
-    point: NDArray
-    normal: NDArray
-    band: NDArray
-    geometric: NDArray | None = None
 
 
 def nearest_root(

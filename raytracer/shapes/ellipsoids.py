@@ -6,7 +6,7 @@ transform is not a rotation times a uniform scale), so a world ray
 affine maps keep the parameter) and solved against ``|x| = 1`` there. The object
 space direction ``d'`` is not unit length; nothing below assumes it is.
 
-Numerics (ROBUSTNESS.md sections 1.1-1.3, 3.7):
+Numerics (docs/robustness.md sections 1.1-1.3, 3.7):
 
 * the discriminant in Hearn and Baker's form, ``a (1 - |l|^2)`` with ``l`` the
   vector from the centre to the ray line's closest point, so a small or far
@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import vecmath
-from raytracer.shapes.common import Surface, gamma, nearest_root
+from raytracer.shapes.base import Surface
+from raytracer.shapes.common import gamma, nearest_root
 
 
 def intersect(

@@ -7,7 +7,7 @@ object-space path (:mod:`raytracer.shapes.ellipsoids`), which stays for real
 ellipsoids. Ray directions must be unit length (the tracer's always are), so the
 quadratic's leading term is 1 and ``t`` is a distance.
 
-Numerics, as in the ellipsoid path (ROBUSTNESS.md sections 1.1-1.3, 3.7): with
+Numerics, as in the ellipsoid path (docs/robustness.md sections 1.1-1.3, 3.7): with
 ``f = o - c``, ``b = f.d``, the discriminant is ``r^2 - |f - b d|^2`` (Hearn and
 Baker: the squared distance of the ray line from the centre is computed
 directly, so small and far spheres do not cancel away), and the roots come from
@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import vecmath
-from raytracer.shapes.common import Surface, gamma, nearest_root
+from raytracer.shapes.base import Surface
+from raytracer.shapes.common import gamma, nearest_root
 
 
 def intersect(

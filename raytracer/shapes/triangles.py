@@ -67,10 +67,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import vecmath
-from raytracer.shapes.common import Surface, gamma
+from raytracer.shapes.base import Surface, box_spheres
+from raytracer.shapes.common import gamma
 
 if TYPE_CHECKING:
-    from raytracer.world import TriangleSet
+    from raytracer.shapes.mesh_set import TriangleSet
 
 # ---------------------------------------------------------------------------------------
 # The ray frame: permutation and shear
@@ -107,7 +108,7 @@ def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     kz = one.astype(np.intp)
     kz += two
     kz += two
-    # A table look-up: ``(kz + 1) % 3`` and masked stores ran 5-10 times slower.
+    # A table look-up: ``(kz + 1) % 3`` and masked stores ran much slower.
     kx = _NEXT_AXIS.take(kz)
     ky = _NEXT_AXIS.take(kx)
     return kx, ky, kz
@@ -116,10 +117,10 @@ def axes(directions: NDArray) -> tuple[NDArray, NDArray, NDArray]:
 class _Picker:
     """Component ``k_j`` of each vector of ``x (3, ...)``, broadcast against ``k_j``.
 
-    A flat ``take`` (measured 5-20 times faster here than ``take_along_axis`` or
-    ``choose``): ``x`` as ``(3 S,)`` and the index ``k_j S + position``. The
-    index arrays depend only on the shape of ``x`` and the axis, so they are
-    made once per call and shared by the three corners.
+    A flat ``take`` (much faster than ``take_along_axis`` or ``choose``): ``x``
+    as ``(3 S,)`` and the index ``k_j S + position``. The index arrays depend
+    only on the shape of ``x`` and the axis, so they are made once per call and
+    shared by the three corners.
     """
 
     def __init__(self, k: tuple[NDArray, NDArray, NDArray]) -> None:
@@ -227,8 +228,8 @@ def _edge_functions(x: list[NDArray], y: list[NDArray]) -> NDArray:
 def _inside(e0: NDArray, e1: NDArray, e2: NDArray) -> NDArray:
     """Whether the three edge functions share a sign (0 counts as either).
 
-    Boolean temporaries (1 byte each) ran 1.5 times faster here than ``min`` and
-    ``max`` of the floats. NaN counts as inside; the ``det`` test rejects it.
+    Boolean temporaries (1 byte each) are faster than ``min`` and ``max`` of the
+    floats. NaN counts as inside; the ``det`` test rejects it.
     """
     negative = e0 < 0
     negative |= e1 < 0
@@ -592,7 +593,7 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
 
 @dataclass(frozen=True)
 class TriangleShapes:
-    """World-space triangles as a primitive kind (see :mod:`raytracer.shapes`).
+    """World-space triangles as a :class:`~raytracer.shapes.base.Shape`.
 
     Attributes
     ----------
@@ -615,14 +616,14 @@ class TriangleShapes:
     vertices: NDArray
     degenerate: NDArray
     normals: NDArray | None = None
-    # Tests run on chunks of this many (triangle, ray) elements: the watertight
-    # test's sheared coordinates and edge functions fill the L2 cache at twice
-    # this (measured: teapot 5% faster than at the spheres' 32k).
+    # Smaller chunks than the round spheres': the watertight test's sheared
+    # coordinates and edge functions keep more temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 14
+    exact_spheres: ClassVar[bool] = False
 
     @classmethod
     def from_world(cls, triangles: TriangleSet, first_id: int) -> TriangleShapes:
-        """The kind of a world's :class:`~raytracer.world.TriangleSet`.
+        """The shape of a world's :class:`~raytracer.shapes.mesh_set.TriangleSet`.
 
         Parameters
         ----------
@@ -630,7 +631,7 @@ class TriangleShapes:
             Corners ``(T, 3, 3)`` (triangle, corner, component), materials and
             optional corner normals.
         first_id : int
-            Global id of the first triangle (the world's sphere count).
+            Global id of the first triangle.
         """
         vertices = np.ascontiguousarray(triangles.vertices.transpose(1, 2, 0))
         normals = triangles.vertex_normals
@@ -667,6 +668,10 @@ class TriangleShapes:
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Boxes ``(lo, hi)``, each ``(T, 3)``: exact, as corners are exact floats."""
         return self.vertices.min(axis=0).T, self.vertices.max(axis=0).T
+
+    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
+        """The spheres round the triangles' boxes."""
+        return box_spheres(*self.bounds())
 
     def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(T, N)`` of N rays on every triangle."""

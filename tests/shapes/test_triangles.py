@@ -1,4 +1,8 @@
-"""Ray-triangle intersection: hits, watertightness, degenerate cases and spawned rays.
+"""Tests of :mod:`raytracer.shapes.triangles`: the watertight ray-triangle kernel.
+
+Ray-triangle intersection: hits, watertightness, degenerate cases and spawned rays, and
+the kernel's :class:`~raytracer.shapes.triangles.TriangleShapes` (the mesh kind's
+:class:`~raytracer.shapes.base.Shape`).
 
 Properties in the spirit of pbrt-v4's ``shapes_test.cpp`` (``Triangle.Reintersect``,
 ``Triangle.Watertight``) and ROBUSTNESS.md HC20 / B11: hit points on the plane,
@@ -15,10 +19,12 @@ from closed_meshes import octahedron, subdivide
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from raytracer import lights, vecmath
+from raytracer import vecmath
+from raytracer.hits import offset_origin
 from raytracer.shapes import triangles as tri
+from raytracer.shapes.base import Shape
+from raytracer.shapes.mesh_set import TriangleSet
 from raytracer.shapes.triangles import TriangleShapes
-from raytracer.world import TriangleSet
 
 U = np.finfo(np.float64).eps / 2
 INF = np.inf
@@ -450,17 +456,20 @@ def test_spawned_rays_do_not_hit_the_triangle_again(corners, b, direction, dista
     s = tri.surface(*v, col(origin), col(d), t)
     # The side the ray came from; spawned rays leave on it.
     facing = s.normal * np.where(vecmath.dot(s.normal, col(d)) > 0, -1.0, 1.0)
-    start = lights.offset_origin(s.point, facing, s.band)
     rng = np.random.default_rng(seed)
     n = 200
     out = unit(rng.normal(size=(3, n)))
     out *= np.where(vecmath.dot(out, facing) < 0, -1.0, 1.0)
     # Also towards random points of the half-space, and grazing ones.
-    to_points = unit(rng.normal(size=(3, n)) * np.abs(corners).max() + facing - start)
+    to_points = unit(rng.normal(size=(3, n)) * np.abs(corners).max() + facing - s.point)
     to_points *= np.where(vecmath.dot(to_points, facing) < 0, -1.0, 1.0)
     graze = unit(out - vecmath.dot(out, facing) * facing * (1 - 1e-9))
     with np.errstate(all="raise"):
         for dirs in (out, to_points, graze):
+            # Each ray's origin on the side it leaves to (the outward normal is given: the
+            # side comes from the direction), which is the side the incoming ray came from.
+            start = offset_origin(s.point, s.normal, s.band, dirs)
+            assert np.array_equal(start, np.broadcast_to(s.point + s.band * facing, start.shape))
             # Not even with t_min = 0: the offset and the t > delta_t test suffice.
             t_again = tri.intersect(*v, start, dirs, 0.0, INF)
             assert not np.isfinite(t_again).any()
@@ -473,8 +482,8 @@ def test_a_spawned_ray_still_sees_a_neighbour_in_a_crease():
     wall = np.array([[0, 0, 0], [0, 1, 0], [0, 0, 1]], float)
     o, d = col((0.001, 0.2, 5.0)), col((0, 0, -1))
     s = tri.surface(*[col(c) for c in floor], o, d, np.array([5.0]))
-    start = lights.offset_origin(s.point, s.normal, s.band)
     towards = col(unit([-1.0, 0.0, 0.01]))
+    start = offset_origin(s.point, s.normal, s.band, towards)
     t = tri.intersect(*[col(c) for c in wall], start, towards, s.band, INF)
     assert np.isfinite(t[0])
     assert t[0] == pytest.approx(0.001 * np.sqrt(1 + 1e-4), rel=1e-9)
@@ -508,7 +517,7 @@ def test_smooth_normals_interpolate_and_fall_back():
 
 
 # --------------------------------------------------------------------------------------
-# The primitive kind
+# The Shape the mesh kind hands to the aggregate
 
 
 def test_kind_protocol():
@@ -516,6 +525,7 @@ def test_kind_protocol():
     corners = rng.normal(size=(20, 3, 3))
     normals = rng.normal(size=(20, 3, 3))
     kind = kind_of(corners, normals, first_id=7)
+    assert isinstance(kind, Shape)
     assert kind.ids.tolist() == list(range(7, 27)) and kind.smooth
     assert not kind_of(corners).smooth
     lo, hi = kind.bounds()

@@ -1,0 +1,210 @@
+"""Every primitive of a world behind the two queries a Whitted tracer asks.
+
+pbrt's ``Intersect`` and ``IntersectP``:
+
+* :meth:`Aggregate.intersect_closest`: each ray's nearest hit in ``(t_min, t_max)``;
+* :meth:`Aggregate.intersect_any`: whether anything lies on each shadow ray's
+  segment;
+
+and :meth:`Aggregate.surface`, the hit record of the rays that hit.
+
+The aggregate is thin: it holds the world's shapes (:mod:`raytracer.shapes`),
+each behind an accelerator that answers both queries for it, and merges their
+answers. The accelerators, each in its own module and each conservative (the
+same primitive tests decide every hit as with brute force, which the tests
+check):
+
+* :class:`~raytracer.dense.Dense`: brute force, for shapes of a few primitives
+  and for huge ones that every ray reaches anyway;
+* :class:`~raytracer.tree.Tree`: a BVH, with light buffers for shadow rays;
+* :class:`~raytracer.cull.Walls`: dense spheres, some of them the course's
+  radius-1e5 walls, culled for shadow rays by their tangent planes.
+
+Ties between equal distances go to the lowest global id, whichever accelerator
+found them, so every choice of accelerators gives the same image.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer import accel, vecmath
+from raytracer.cull import Walls, wall_spheres
+from raytracer.dense import Dense, Nearest
+from raytracer.hits import Hits, SurfaceHits
+from raytracer.rays import Rays, ShadowBatch
+from raytracer.shapes.base import Shape
+from raytracer.tree import Tree
+from raytracer.world import World
+
+# Brute force up to this many primitives of a shape: every ray against every one
+# in a dense (P, N) pass, which beats any tree until a ray would test more
+# primitives than the few box tests that replace them.
+BVH_THRESHOLD = 16
+
+
+class Aggregate:
+    """Every primitive of a world, ready for ray queries.
+
+    Parameters
+    ----------
+    world : World
+        The scene's arrays; the aggregate keeps their dtype.
+    accelerate : bool or None
+        Build a BVH for shapes with more than ``BVH_THRESHOLD`` primitives (None,
+        the default), for every shape (True) or for none (False, brute force: the
+        reference the accelerators are tested against).
+    """
+
+    def __init__(self, world: World, *, accelerate: bool | None = None) -> None:
+        self.dtype = world.dtype
+        self.material = world.material_ids()
+        self.count = len(self.material)
+        shapes = shapes_of(world)
+        parts: list = []
+        for shape in shapes:
+            size = len(shape.ids)
+            if not (size > BVH_THRESHOLD if accelerate is None else accelerate):
+                parts.append(Dense(shape))
+                continue
+            big = (
+                accel.big_primitives(*shape.bounds(), BVH_THRESHOLD)
+                if accelerate is None
+                else np.zeros(0, int)
+            )
+            if big.size:
+                parts.append(Dense(shape.select(big)))
+                shape = shape.select(np.setdiff1d(np.arange(size), big))
+            parts.append(Tree.build(shape))
+        if accelerate is None:
+            parts = _with_walls(parts, shapes, world)
+        # Brute-force parts first: their hits then bound the tree traversals.
+        self.parts = sorted(parts, key=lambda part: part.tree)
+        # Which part holds global id i, and at which local index.
+        self.part_of = np.zeros(self.count, dtype=np.intp)
+        self.local_of = np.zeros(self.count, dtype=np.intp)
+        for number, part in enumerate(self.parts):
+            self.part_of[part.shape.ids] = number
+            self.local_of[part.shape.ids] = np.arange(len(part.shape.ids))
+
+    # ----------------------------------------------------------------------------------
+
+    def intersect_closest(self, rays: Rays) -> Hits:
+        """Nearest hit of every ray in its range ``(t_min, t_max)``.
+
+        Parameters
+        ----------
+        rays : Rays
+            Unit directions.
+
+        Returns
+        -------
+        Hits
+        """
+        best = Nearest(rays.size, self.dtype)
+        inverse = None
+        for part in self.parts:
+            if not part.tree:
+                part.closest(rays, best)
+                continue
+            if inverse is None:
+                inverse = accel.safe_inverse(rays.direction)
+            part.closest(rays, best, inverse)
+        return Hits(best.t, best.prim)
+
+    def intersect_any(self, rays: ShadowBatch) -> NDArray:
+        """Whether each shadow ray's segment ``(t_min, t_max)`` meets any primitive.
+
+        Parameters
+        ----------
+        rays : ShadowBatch
+            Unit directions; each ray ignores its ``exclude`` primitive.
+
+        Returns
+        -------
+        (N,) bool
+        """
+        blocked = np.zeros(rays.size, dtype=bool)
+        for part in self.parts:
+            # Rays already blocked by an earlier part need no further tests.
+            live = np.flatnonzero(~blocked)
+            if not live.size:
+                break
+            blocked[live[part.any_hit(rays.take(live))]] = True
+        return blocked
+
+    def surface(self, rays: Rays, hits: Hits) -> SurfaceHits:
+        """The hit record of rays that hit something.
+
+        Parameters
+        ----------
+        rays : Rays
+        hits : Hits
+            Of those rays; every one must have hit (``prim >= 0``).
+
+        Returns
+        -------
+        SurfaceHits
+            Normals turned to face the incoming rays (docs/contract.md: flipped where a ray
+            arrives from inside); the geometric normal decides the side, and a
+            smooth shading normal follows it.
+        """
+        n = rays.size
+        point = np.empty((3, n), dtype=self.dtype)
+        normal = np.empty((3, n), dtype=self.dtype)
+        geometric = np.empty((3, n), dtype=self.dtype)
+        band = np.empty(n, dtype=self.dtype)
+        part_of = self.part_of[hits.prim]
+        for number, part in enumerate(self.parts):
+            mine = np.flatnonzero(part_of == number)
+            if not mine.size:
+                continue
+            s = part.shape.surface(
+                self.local_of[hits.prim[mine]],
+                rays.origins_of(mine),
+                vecmath.columns(rays.direction, mine),
+                hits.t[mine],
+            )
+            g = s.normal if s.geometric is None else s.geometric
+            if mine.size == n:  # one kind of primitive hit: no scatter needed
+                point, normal, geometric, band = s.point, s.normal, g, s.band
+                break
+            vecmath.put_columns(point, mine, s.point)
+            vecmath.put_columns(normal, mine, s.normal)
+            vecmath.put_columns(geometric, mine, g)
+            band[mine] = s.band
+        outward = np.where(vecmath.dot(geometric, rays.direction) > 0, -1.0, 1.0).astype(
+            normal.dtype
+        )
+        return SurfaceHits(
+            t=hits.t,
+            prim=hits.prim,
+            material=self.material[hits.prim],
+            point=point,
+            normal=outward * normal,
+            geometric=outward * geometric,
+            outward=outward,
+            band=band,
+            view=rays.direction,
+        )
+
+
+def shapes_of(world: World) -> list[Shape]:
+    """Every shape of a world's kinds, with their global ids."""
+    return [
+        shape
+        for first, shape_set in zip(world.first_ids(), world.shapes, strict=True)
+        for shape in shape_set.shapes(first)
+    ]
+
+
+def _with_walls(parts: list, shapes: list, world: World) -> list:
+    """The dense parts of exact spheres that hold walls, as :class:`~raytracer.cull.Walls`."""
+    points = np.concatenate([world.camera.eye[None], world.lights.point_position])
+    walls = wall_spheres(shapes, points, BVH_THRESHOLD)
+    out = []
+    for part in parts:
+        split = Walls.split(part.shape, walls, world.camera.eye) if not part.tree else None
+        out.append(part if split is None else split)
+    return out

@@ -1,0 +1,139 @@
+"""The render settings: every option of a render, checked once, in one type.
+
+:func:`raytracer.render`, :func:`raytracer.render_full`, the command line and the
+study all build a :class:`RenderSettings` and pass it on; each stage reads the
+fields it needs. Values are checked when the settings are made (``ValueError``
+names the option), and the values derived from them (the samples per pixel edge,
+the image's width and height) are worked out there too, once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """What to render and how, apart from the scene.
+
+    Attributes
+    ----------
+    size : (int, int)
+        ``(width, height)`` of the image in pixels.
+    spp : int
+        Samples per pixel; a perfect square, taken as a ``k x k`` grid in every
+        pixel (``k = sqrt(spp)``, :attr:`samples_per_edge`).
+    depth : int
+        Most bounces a camera ray may take (0: none).
+    dtype : numpy.dtype
+        Precision of the geometry and the rays: float64 or float32.
+    jitter : bool
+        Jitter samples inside their grid cells (default: the regular grid).
+    seed : int
+        Seed of the jitter; the same seed gives the same image.
+    workers : int
+        Processes that render tiles (1: this process). The image is the same for
+        any number.
+    memory : int or None
+        Bytes one tile may use while it renders (None: the default budget).
+    progress : bool or None
+        Show a progress bar on stderr (None: when stderr is a terminal).
+    accelerate : bool or None
+        Build a BVH for primitive kinds with many primitives (None), for every
+        kind (True) or for none (False: brute force, the reference the BVH is
+        tested against). The image is the same.
+    exhaustive : bool
+        Run every pass and trace every ray whatever the scene needs (for
+        measuring what the effects plan saves). The image is the same.
+
+    Examples
+    --------
+    >>> s = RenderSettings(size=(64, 48), spp=9)
+    >>> s.width, s.height, s.samples_per_edge
+    (64, 48, 3)
+    >>> s.replace(spp=5)
+    Traceback (most recent call last):
+    ...
+    ValueError: spp must be a perfect square (1, 4, 9, 16, ...), got 5
+    """
+
+    size: tuple[int, int] = (512, 512)
+    spp: int = 4
+    depth: int = 3
+    dtype: np.dtype = _FLOAT64
+    jitter: bool = False
+    seed: int = 0
+    workers: int = 1
+    memory: int | None = None
+    progress: bool | None = False
+    accelerate: bool | None = None
+    exhaustive: bool = False
+    # Derived once from the fields above.
+    width: int = field(init=False, repr=False, compare=False)
+    height: int = field(init=False, repr=False, compare=False)
+    samples_per_edge: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        width, height = (int(v) for v in self.size)
+        if width < 1 or height < 1:
+            raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
+        spp = int(self.spp)
+        k = math.isqrt(max(spp, 0))
+        if spp < 1 or k * k != spp:
+            raise ValueError(f"spp must be a perfect square (1, 4, 9, 16, ...), got {self.spp}")
+        if int(self.depth) < 0:
+            raise ValueError(f"depth must not be negative, got {self.depth}")
+        dtype = np.dtype(self.dtype)
+        if dtype not in (np.float32, np.float64):
+            raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+        if int(self.workers) < 1:
+            raise ValueError(f"workers must be at least 1, got {self.workers}")
+        if self.memory is not None and int(self.memory) < 1:
+            raise ValueError(f"memory must be a positive number of bytes, got {self.memory}")
+        normal = {
+            "size": (width, height),
+            "spp": spp,
+            "depth": int(self.depth),
+            "dtype": dtype,
+            "jitter": bool(self.jitter),
+            "seed": int(self.seed),
+            "workers": int(self.workers),
+            "memory": None if self.memory is None else int(self.memory),
+            "width": width,
+            "height": height,
+            "samples_per_edge": k,
+        }
+        for name, value in normal.items():
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes: Any) -> RenderSettings:
+        """The same settings with some fields changed (checked again)."""
+        return replace(self, **changes)
+
+    @classmethod
+    def of(cls, settings: RenderSettings | None = None, **options: Any) -> RenderSettings:
+        """``settings`` (default: the defaults) with ``options`` changed.
+
+        Raises
+        ------
+        TypeError
+            An option that is not a field of :class:`RenderSettings`.
+        """
+        unknown = set(options) - OPTIONS
+        if unknown:
+            raise TypeError(
+                f"unknown render option(s) {', '.join(sorted(unknown))}; "
+                f"the options are {', '.join(sorted(OPTIONS))}"
+            )
+        base = cls() if settings is None else settings
+        return replace(base, **options) if options else base
+
+
+# The fields a caller may set (the derived ones are not options).
+OPTIONS = frozenset(f.name for f in fields(RenderSettings) if f.init)

@@ -1,0 +1,134 @@
+"""The registry of primitive kinds: how a kind joins the scene format and the world.
+
+A kind is registered once, with :func:`register`, as a :class:`ShapeKind`:
+
+* its scene ``command`` (``Sphere``) and the function that reads it into a
+  scene-model definition (see :class:`raytracer.scene.parser.CommandReader`);
+* a ``collector``: during flattening it receives every instance of the kind's
+  definitions with its world matrix, and at the end returns the kind's
+  :class:`~raytracer.shapes.base.ShapeSet`.
+
+The world is then the tuple of the non-empty sets, in registration order (the
+built-in spheres, then triangle meshes, then kinds registered from outside the
+package); global primitive ids are offsets into that tuple. Nothing else in the
+renderer needs to know a kind exists: a plugin kind defined outside
+``raytracer/`` renders, casts shadows and is accelerated like the built-in ones
+(``tests/test_plugin_shape.py`` shows one).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from raytracer.scene.model import Instance
+    from raytracer.shapes.base import ShapeSet
+
+# Commands of the scene format that are not primitive kinds.
+RESERVED_COMMANDS = frozenset({"Material", "Light", "Camera", "G", "Render"})
+# The built-in kinds, in the order they number their primitives (whatever order
+# their modules happen to be imported in); other kinds follow in the order they
+# were registered.
+BUILT_IN = ("sphere", "triangle")
+
+
+@dataclass(frozen=True)
+class FlattenOptions:
+    """Choices the flattener passes on to every kind's collector.
+
+    Attributes
+    ----------
+    smooth : bool
+        Shade meshes with averaged vertex normals.
+    """
+
+    smooth: bool = False
+
+
+class Collector(Protocol):
+    """Gathers one kind's instances during a walk of the instance graph."""
+
+    def add(self, definition: Any, matrix: NDArray, material: int, instance: Instance) -> None:
+        """One instance of ``definition`` placed by the ``(4, 4)`` world ``matrix``."""
+        ...
+
+    def finish(self) -> ShapeSet:
+        """Every instance added so far, as the kind's set of arrays."""
+        ...
+
+
+@dataclass(frozen=True)
+class ShapeKind:
+    """A primitive kind, as the scene reader and the flattener see it.
+
+    Attributes
+    ----------
+    name : str
+        Short name, used in statistics (``"sphere"``).
+    command : str
+        The scene command that defines one (``"Sphere"``).
+    definition : type
+        The scene-model class the command reads into; it has the fields ``name``,
+        ``material`` (a material's name) and ``where`` (a Location).
+    read : callable
+        ``read(reader, node, name) -> definition``: reads one command (see
+        :class:`raytracer.scene.parser.CommandReader`).
+    collector : callable
+        ``collector(options: FlattenOptions) -> Collector``.
+    noun : str
+        How messages name one (``"a sphere"``).
+    """
+
+    name: str
+    command: str
+    definition: type
+    read: Callable[..., Any]
+    collector: Callable[[FlattenOptions], Collector]
+    noun: str
+
+
+_KINDS: dict[str, ShapeKind] = {}
+
+
+def register(kind: ShapeKind) -> ShapeKind:
+    """Add a kind (or replace the kind of the same name); returns it.
+
+    Raises
+    ------
+    ValueError
+        The command is one of the format's own, or another kind's.
+    """
+    if kind.command in RESERVED_COMMANDS:
+        raise ValueError(f"{kind.command!r} is a command of the scene format itself")
+    for other in _KINDS.values():
+        if other.name != kind.name and other.command == kind.command:
+            raise ValueError(f"command {kind.command!r} is taken by the kind {other.name!r}")
+    _KINDS[kind.name] = kind
+    return kind
+
+
+def unregister(name: str) -> None:
+    """Remove a kind registered from outside the package (a test's plugin, say)."""
+    _KINDS.pop(name, None)
+
+
+def kinds() -> tuple[ShapeKind, ...]:
+    """Every registered kind, in registration order (the built-in ones first)."""
+    import raytracer.shapes  # noqa: F401  (registers the built-in kinds)
+
+    built_in = [_KINDS[name] for name in BUILT_IN if name in _KINDS]
+    return (*built_in, *(k for k in _KINDS.values() if k.name not in BUILT_IN))
+
+
+def for_command(command: str) -> ShapeKind | None:
+    """The kind a scene command defines, or None."""
+    return next((k for k in kinds() if k.command == command), None)
+
+
+def for_definition(definition: Any) -> ShapeKind | None:
+    """The kind a scene-model definition belongs to, or None (lights, groups, ...)."""
+    return next((k for k in kinds() if isinstance(definition, k.definition)), None)
