@@ -255,6 +255,8 @@ def _normalized_stderr(manifest: dict, stderr: str) -> str:
     for key, placeholder in (("outdir", "<outdir>"), ("tree", "<tree>")):
         if manifest.get(key):
             stderr = stderr.replace(manifest[key], placeholder)
+    # The project's own scenes are read from this checkout whichever tree renders.
+    stderr = stderr.replace(str(REPO), "<tree>")
     return stderr.strip()
 
 

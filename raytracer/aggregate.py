@@ -5,6 +5,9 @@ pbrt's ``Intersect`` and ``IntersectP``:
 * :meth:`Aggregate.intersect_closest`: each ray's nearest hit in ``(t_min, t_max)``;
 * :meth:`Aggregate.intersect_any`: whether anything lies on each shadow ray's
   segment;
+* :meth:`Aggregate.transmittance`: how much of the light a shadow ray's segment
+  lets through, where some surfaces are transparent (the product of their
+  ``mt``, crossing by crossing; docs/contract.md section 7);
 
 and :meth:`Aggregate.surface`, the hit record of the rays that hit.
 
@@ -38,6 +41,9 @@ from raytracer.shapes.base import Shape
 from raytracer.tree import Tree
 from raytracer.world import World
 
+# Transparent surfaces a shadow ray is followed through, at most (beyond that, what
+# it lets through is taken as the product so far).
+MAX_CROSSINGS = 256
 # Brute force up to this many primitives of a shape: every ray against every one
 # in a dense (P, N) pass, which beats any tree until a ray would test more
 # primitives than the few box tests that replace them.
@@ -55,13 +61,26 @@ class Aggregate:
         Build a BVH for shapes with more than ``BVH_THRESHOLD`` primitives (None,
         the default), for every shape (True) or for none (False, brute force: the
         reference the accelerators are tested against).
+    only : (K,) intp or None
+        Hold only the primitives of these global ids (None: all of them).
     """
 
-    def __init__(self, world: World, *, accelerate: bool | None = None) -> None:
+    def __init__(
+        self, world: World, *, accelerate: bool | None = None, only: NDArray | None = None
+    ) -> None:
         self.dtype = world.dtype
         self.material = world.material_ids()
         self.count = len(self.material)
+        self._world, self._accelerate = world, accelerate
+        # Built on the first transmittance query: (opaque, transparent) aggregates.
+        self._by_opacity: tuple[Aggregate | None, Aggregate | None] | None = None
         shapes = shapes_of(world)
+        if only is not None:
+            shapes = [
+                shape.select(np.flatnonzero(np.isin(shape.ids, only)))
+                for shape in shapes
+                if np.isin(shape.ids, only).any()
+            ]
         parts: list = []
         for shape in shapes:
             size = len(shape.ids)
@@ -133,6 +152,80 @@ class Aggregate:
                 break
             blocked[live[part.any_hit(rays.take(live))]] = True
         return blocked
+
+    def transmittance(self, rays: ShadowBatch, mt: NDArray) -> NDArray:
+        """How much light passes along each shadow ray's segment ``(t_min, t_max)``.
+
+        Parameters
+        ----------
+        rays : ShadowBatch
+            Unit directions; each ray ignores its ``exclude`` primitive.
+        mt : (M,) float
+            The transmission coefficient of each material: 0 is opaque.
+
+        Returns
+        -------
+        (N,) float
+            0 where an opaque primitive meets the segment, else the product of
+            ``mt`` over every crossing of a transparent surface on it (a glass
+            sphere in the way counts twice), 1 where nothing is in the way.
+
+        Notes
+        -----
+        The opaque primitives answer an any-hit query through their own
+        accelerators, light buffers included; the transparent ones (usually a
+        few) are crossed one after another by nearest-hit queries along the same
+        ray, each starting past the previous crossing by twice its error band.
+        Hits within that band are the same surface crossed once: the neighbour of
+        a mesh triangle when the ray passes through their shared edge (each gives
+        its own rounding of the same distance), or another surface through the
+        same point (the rule of docs/contract.md section 3 for shadow rays). The
+        far side of a sphere, its other root, is the next crossing found.
+        """
+        opaque, clear = self.by_opacity(mt)
+        passed = np.ones(rays.size)
+        if opaque is not None:
+            passed[opaque.intersect_any(rays)] = 0.0
+        if clear is None:
+            return passed
+        live = np.flatnonzero(passed > 0)
+        batch = rays.take(live)
+        t_min, t_max = (np.array(v) for v in batch.segments())
+        for _ in range(MAX_CROSSINGS):
+            if not live.size:
+                break
+            rays_now = Rays(batch.origin, batch.direction, t_min, t_max)
+            hits = clear.intersect_closest(rays_now)
+            crossed = np.flatnonzero(hits.prim >= 0)
+            if not crossed.size:
+                break
+            prim = hits.prim[crossed]
+            counts = batch.exclude is None or batch.exclude[crossed] != prim
+            factor = np.where(counts, mt[self.material[prim]], 1.0)
+            passed[live[crossed]] *= factor
+            # Go on past each crossing, with the rays that crossed something.
+            band = clear.surface(rays_now.take(crossed), hits.take(crossed)).band
+            live, batch = live[crossed], batch.take(crossed)
+            t_min, t_max = hits.t[crossed] + 2 * band, t_max[crossed]
+        return passed
+
+    def by_opacity(self, mt: NDArray) -> tuple[Aggregate | None, Aggregate | None]:
+        """The opaque and the transparent primitives as aggregates of their own (None: none).
+
+        Built on the first call and kept (the renderer calls it once before it
+        starts worker processes, so that they inherit it).
+        """
+        if self._by_opacity is None:
+            clear = mt[self.material] > 0
+            ids = np.arange(self.count)
+
+            def of(which: NDArray) -> Aggregate | None:
+                if not which.any():
+                    return None
+                return Aggregate(self._world, accelerate=self._accelerate, only=ids[which])
+
+            self._by_opacity = (of(~clear), of(clear))
+        return self._by_opacity
 
     def surface(self, rays: Rays, hits: Hits) -> SurfaceHits:
         """The hit record of rays that hit something.

@@ -154,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="shade meshes with averaged vertex normals instead of flat faces",
     )
     p.add_argument(
+        "--opaque",
+        action="store_true",
+        help="render transparent materials (mt > 0) opaque, with opaque shadows, as the "
+        "course's own reference images did (default: transparent, refracting)",
+    )
+    p.add_argument(
         "--stats",
         type=Path,
         default=None,
@@ -235,6 +241,7 @@ def settings_of(args: argparse.Namespace) -> RenderSettings:
         workers=args.workers,
         memory=None if args.memory is None else args.memory * 2**20,
         progress=None if not args.quiet else False,
+        transmission=not args.opaque,
     )
 
 
@@ -245,8 +252,9 @@ def _summary(args, result, wall: float) -> str:
     return (
         f"raytracer: {args.scene} -> {args.output}: {w}x{h}, {args.spp} spp, depth "
         f"{args.depth}, {args.dtype}, {args.workers} worker(s), {wall:.2f} s. "
-        f"Traced {rays['camera']:,} camera, {rays['shadow']:,} shadow and "
-        f"{rays['bounce']:,} bounce rays ({total / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s). "
+        f"Traced {rays['camera']:,} camera, {rays['shadow']:,} shadow, "
+        f"{rays['bounce']:,} mirror and {rays['refraction']:,} transmitted rays "
+        f"({total / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s). "
         f"{str(result.plan).capitalize()}."
     )
 

@@ -4,16 +4,22 @@ No recursion and no loop over rays. The live rays of a tile are held as arrays;
 each bounce is the same sequence of passes over all of them:
 
     intersect_closest -> compact to the hits -> surface (the hit record)
-    -> shade (ambient; per light: shadow rays via intersect_any, Phong terms)
-    -> accumulate into the samples -> spawn mirror rays for hits with mr > 0
+    -> shade (ambient; per light: shadow rays via intersect_any, or the
+       transmittance through transparent surfaces, then the Phong terms)
+    -> accumulate into the samples
+    -> spawn mirror rays for hits with mr > 0 and transmitted rays for hits with
+       mt > 0, one batch for both
 
 and the loop stops at the depth limit or when no ray is left. The colour a hit
 adds is ``throughput x local colour``, where ``throughput`` is the product of the
-``mr`` of the mirrors the ray came through (docs/contract.md: a bounce adds ``mr`` times
-the bounce ray's colour, untinted).
+``mr`` of the mirrors and the ``mt`` of the transparent surfaces the ray came
+through (docs/contract.md: a bounce adds ``mr`` times the mirror ray's colour and
+``mt`` times the transmitted ray's, untinted).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,15 +27,15 @@ from numpy.typing import NDArray
 from raytracer import film, lights, shading, vecmath
 from raytracer.aggregate import Aggregate
 from raytracer.camera import Tile, camera_rays
-from raytracer.hits import SurfaceHits
+from raytracer.hits import NO_HIT, SurfaceHits
 from raytracer.plan import Plan
-from raytracer.rays import RayBatch, ShadowBatch, pick
+from raytracer.rays import REFLECTION, REFRACTION, RayBatch, ShadowBatch, pick
 from raytracer.settings import RenderSettings
 from raytracer.stats import Stats
 from raytracer.world import World
 
 # Per-term images, in the order they add up to the beauty image.
-TERMS = ("ambient", "diffuse", "specular", "reflection")
+TERMS = ("ambient", "diffuse", "specular", "reflection", "refraction")
 
 
 def render_tile(
@@ -81,8 +87,10 @@ def render_tile(
         )
     stats.count("camera", n_samples)
     # The live rays, compacted after every pass; each carries its sample's index
-    # and the product of the mirror coefficients it came through.
+    # and the product of the mirror and transmission coefficients it came through.
     rays = RayBatch(origin, direction, 0.0, np.inf, np.ones(n_samples), sample, depth=0)
+    if terms:
+        rays = replace(rays, branch=np.zeros(n_samples, dtype=np.int8))
     # A viewport point at the eye gives no direction: such a ray sees nothing.
     pointless = ~direction.any(axis=0)
     if pointless.any():
@@ -102,20 +110,32 @@ def render_tile(
         ambient, diffuse, specular = _shade(world, aggregate, plan, at, stats)
         with stats.timer("accumulate"):
             weight = rays.throughput
-            if terms and bounce == 0:
-                parts = {"ambient": ambient, "diffuse": diffuse, "specular": specular}
+            if not terms:
+                vecmath.add_columns(
+                    buffers["beauty"], rays.sample, weight * (ambient + diffuse + specular)
+                )
+            elif bounce == 0:
+                for name, value in (
+                    ("ambient", ambient),
+                    ("diffuse", diffuse),
+                    ("specular", specular),
+                ):
+                    vecmath.add_columns(buffers[name], rays.sample, weight * value)
             else:
-                key = "reflection" if terms else "beauty"
-                parts = {key: ambient + diffuse + specular}
-            for name, value in parts.items():
-                vecmath.add_columns(buffers[name], rays.sample, weight * value)
+                _add_by_branch(buffers, rays, weight * (ambient + diffuse + specular))
         if bounce == plan.depth:
             break
-        # ---- Mirror bounces of the hits with mr > 0 ----
+        # ---- Bounces: mirror rays (mr > 0) and transmitted rays (mt > 0) ----
         with stats.timer("bounce"):
-            rays = _spawn_mirror_rays(world, plan, rays, at)
-        stats.count("bounce", rays.sample.size)
-        if not rays.sample.size:
+            mirror = _spawn_mirror_rays(world, plan, rays, at)
+        stats.count("bounce", mirror.size)
+        if plan.transmission:
+            with stats.timer("refraction"):
+                transmitted = _spawn_transmitted_rays(world, plan, rays, at)
+            stats.count("refraction", transmitted.size)
+            mirror = RayBatch.concatenate(mirror, transmitted)
+        rays = mirror
+        if not rays.size:
             break
 
     with stats.timer("film"):
@@ -169,14 +189,27 @@ def _shade(
         if not lit.size:
             continue
         with stats.timer("shadow"):
-            visible = lit[~aggregate.intersect_any(_shadow_rays(at, light, lit))]
+            shadow = _shadow_rays(at, light, lit)
+            if plan.transparent_shadows:
+                passed = aggregate.transmittance(shadow, m.mt)
+                through = passed > 0
+                visible, passed = lit[through], passed[through]
+            else:
+                visible, passed = lit[~aggregate.intersect_any(shadow)], None
         stats.count("shadow", lit.size)
         if plan.exhaustive:
-            visible = visible[contributes[visible]]
+            keep = contributes[visible]
+            visible = visible[keep]
+            passed = None if passed is None else passed[keep]
         if not visible.size:
             continue
         with stats.timer("shade"):
-            _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular)
+            intensity = _columns(light.intensity, visible)
+            if passed is not None:
+                intensity = intensity * passed
+            _add_light(
+                m, mat, color, at, light, intensity, cos_nl, visible, plan, diffuse, specular
+            )
     return ambient, diffuse, specular
 
 
@@ -187,10 +220,12 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
     towards the light, to any distance. Point light: from the light towards the
     hit (occlusion is symmetric, and a shared origin makes the rays of a tile a
     narrow cone, which the BVH traverses as a few packets), leaving out the
-    primitive the hit is on (convex: the segment meets it at the hit alone).
-    Either way, hits within the point's error band are the surface it sits on,
-    or another surface through the same point (the seams of the course's wall
-    spheres), not occluders (docs/contract.md section 3).
+    primitive the hit is on where the hit is on its outside (convex: the segment
+    meets it at the hit alone; from inside, it crosses the primitive again on
+    its way out, and that crossing counts). Either way, hits within the point's
+    error band are the surface it sits on, or another surface through the same
+    point (the seams of the course's wall spheres), not occluders
+    (docs/contract.md section 3).
     """
     band = pick(at.band, lit)
     if light.position is None:
@@ -208,15 +243,14 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
         pick(light.margin, lit),
         pick(light.distance, lit) - 2 * band,
         light_position=light.position,
-        exclude=pick(at.prim, lit),
+        exclude=np.where(pick(at.outward, lit) > 0, pick(at.prim, lit), NO_HIT),
     )
 
 
-def _add_light(m, mat, color, at, light, cos_nl, visible, plan, diffuse, specular) -> None:
-    """Add one light's Lambertian and specular terms at the visible hits."""
+def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, diffuse, specular):
+    """Add one light's Lambertian and specular terms, of ``intensity``, at the visible hits."""
     idx = pick(mat, visible)
     c = pick(color, visible)
-    intensity = _columns(light.intensity, visible)
     if plan.diffuse:
         term = shading.lambert(c, pick(cos_nl, visible), ml=m.ml[idx], intensity=intensity)
         _add(diffuse, visible, term)
@@ -267,4 +301,54 @@ def _spawn_mirror_rays(world: World, plan: Plan, rays: RayBatch, at: SurfaceHits
         throughput=pick(rays.throughput, keep) * pick(mr, keep),
         sample=pick(rays.sample, keep),
         depth=rays.depth + 1,
+        branch=_branch(rays, keep, REFLECTION),
     )
+
+
+def _spawn_transmitted_rays(world: World, plan: Plan, rays: RayBatch, at: SurfaceHits) -> RayBatch:
+    """Transmitted rays from the hits whose material has ``mt > 0`` (docs/contract.md section 7).
+
+    Snell's law with ``mtn`` (``<= 0`` reads as 1): the ray enters where it
+    arrived on the outward side of the surface (``eta = 1 / mtn``) and leaves
+    where it arrived from inside (``eta = mtn``). Under total internal reflection
+    the transmitted share goes along the mirror direction instead, from the near
+    side; a refracted ray leaves from the far side (``SurfaceHits.spawn`` picks
+    each by the sign of the new direction).
+    """
+    m = world.materials
+    mt = m.mt[at.material]
+    if plan.exhaustive:  # as for mirrors: weight-0 rays are traced too
+        keep = np.arange(len(mt))
+    else:
+        keep = np.flatnonzero(mt * rays.throughput != 0)
+    mtn = m.mtn[pick(at.material, keep)]
+    index = np.where(mtn > 0, mtn, 1.0)
+    eta = np.where(pick(at.outward, keep) > 0, 1.0 / index, index)
+    direction, _ = vecmath.refract(pick(at.view, keep), pick(at.normal, keep), eta)
+    direction, _ = vecmath.safe_normalize(direction)
+    return RayBatch(
+        origin=at.spawn(direction, keep),
+        direction=direction,
+        t_min=pick(at.band, keep),
+        t_max=np.inf,
+        throughput=pick(rays.throughput, keep) * pick(mt, keep),
+        sample=pick(rays.sample, keep),
+        depth=rays.depth + 1,
+        branch=_branch(rays, keep, REFRACTION),
+    )
+
+
+def _branch(rays: RayBatch, keep: NDArray, kind: int) -> NDArray | None:
+    """The term bounce rays from hits ``keep`` add to: their parents', or ``kind`` at first."""
+    if rays.branch is None:
+        return None
+    parent = pick(rays.branch, keep)
+    return np.where(parent == 0, np.int8(kind), parent) if rays.depth == 0 else parent
+
+
+def _add_by_branch(buffers: dict, rays: RayBatch, values: NDArray) -> None:
+    """Add what bounce rays found to the reflection or the refraction image."""
+    for name, kind in (("reflection", REFLECTION), ("refraction", REFRACTION)):
+        mine = np.flatnonzero(rays.branch == kind)
+        if mine.size:
+            vecmath.add_columns(buffers[name], rays.sample[mine], values[:, mine])

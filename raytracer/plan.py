@@ -9,13 +9,19 @@ exactly zero, so skipping never changes the image:
   is a directional or point light that is not black;
 * ``directional`` / ``point`` light passes (with their shadow rays): lights of
   that kind that are not black exist, and some material has ``ml > 0`` or ``ms > 0``;
+* ``transmission``: a pass of transmitted rays, where some material has
+  ``mt > 0`` (and the settings do not turn transmission off);
+* ``transparent_shadows``: shadow rays measure what transparent surfaces let
+  through, where some material has ``mt > 0``; else any hit blocks (the
+  any-hit query, cheaper);
 * ``depth``: the bounce limit, 0 (no bounce pass) unless the settings allow
-  bounces and some material has ``mr > 0``.
+  bounces and some material has ``mr > 0``, or ``mt > 0`` with transmission.
 
 The same rule applies ray by ray inside the passes (no shadow ray where
 ``n.l <= 0`` or for a material with ``ml = ms = 0``; a bounce only from hits with
-``mr > 0``). The setting ``exhaustive`` turns every pass on and every ray-level
-rule off, for measuring what the plan saves; the image is the same.
+``mr > 0``, a transmitted ray only from hits with ``mt > 0``). The setting
+``exhaustive`` turns every pass on and every ray-level rule off, for measuring
+what the plan saves; the image is the same.
 
 Every field is a branch the integrator takes; nothing here is only a label.
 """
@@ -54,6 +60,8 @@ class Plan:
     directional: tuple[int, ...]
     point: tuple[int, ...]
     depth: int
+    transmission: bool = False
+    transparent_shadows: bool = False
     exhaustive: bool = False
 
     @property
@@ -113,6 +121,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         int(i) for i in np.flatnonzero(np.any(lights.directional_color != 0, axis=1))
     )
     point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
+    transparent = settings.transmission and has_geometry and some(m.mt)
     if settings.exhaustive:
         return Plan(
             ambient=True,
@@ -121,13 +130,16 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
             directional=tuple(range(len(lights.directional_color))),
             point=tuple(range(len(lights.point_color))),
             depth=depth,
+            transmission=settings.transmission and depth > 0,
+            transparent_shadows=transparent,
             exhaustive=True,
         )
     diffuse = some(m.ml) and bool(directional or point)
     specular = some(m.ms) and bool(directional or point)
     lit = has_geometry and (diffuse or specular)
     point = point if lit else ()
-    bounce = has_geometry and depth > 0 and some(m.mr)
+    transmission = transparent and depth > 0
+    bounce = has_geometry and depth > 0 and (some(m.mr) or transmission)
     return Plan(
         ambient=has_geometry and some(m.ma) and bool(np.any(lights.ambient != 0)),
         diffuse=has_geometry and diffuse,
@@ -135,6 +147,8 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         directional=directional if lit else (),
         point=point,
         depth=depth if bounce else 0,
+        transmission=transmission,
+        transparent_shadows=transparent and lit,
     )
 
 

@@ -112,11 +112,16 @@ class RayBatch(Rays):
         Which sample of the tile the ray belongs to (its colour goes there).
     depth : int
         How many bounces the batch's rays have taken (0: camera rays).
+    branch : (N,) int8 or None
+        Which term of :data:`raytracer.integrator.TERMS` what the ray finds adds
+        to (:data:`REFLECTION` or :data:`REFRACTION`, by its first bounce), when
+        the per-term images are asked for; None otherwise.
     """
 
     throughput: NDArray = None  # type: ignore[assignment]
     sample: NDArray = None  # type: ignore[assignment]
     depth: int = 0
+    branch: NDArray | None = None
 
     def take(self, keep: NDArray) -> RayBatch:
         """The rays at increasing indices ``keep``, with their state."""
@@ -125,7 +130,40 @@ class RayBatch(Rays):
             **self._taken(keep),
             throughput=pick(self.throughput, keep),
             sample=pick(self.sample, keep),
+            branch=None if self.branch is None else pick(self.branch, keep),
         )
+
+    @staticmethod
+    def concatenate(first: RayBatch, second: RayBatch) -> RayBatch:
+        """The rays of two batches of the same depth with per-ray origins, one after the other.
+
+        An empty batch adds nothing: the other comes back as it is.
+        """
+        if not second.size:
+            return first
+        if not first.size:
+            return second
+
+        def both(a, b):
+            if np.ndim(a) == 0 and np.ndim(b) == 0 and a == b:
+                return a
+            n, m = first.size, second.size
+            return np.concatenate([np.broadcast_to(a, (n,)), np.broadcast_to(b, (m,))])
+
+        return RayBatch(
+            origin=np.concatenate([first.origin, second.origin], axis=1),
+            direction=np.concatenate([first.direction, second.direction], axis=1),
+            t_min=both(first.t_min, second.t_min),
+            t_max=both(first.t_max, second.t_max),
+            throughput=np.concatenate([first.throughput, second.throughput]),
+            sample=np.concatenate([first.sample, second.sample]),
+            depth=first.depth,
+            branch=None if first.branch is None else np.concatenate([first.branch, second.branch]),
+        )
+
+
+# What a bounce ray's finds adds to, in the per-term images.
+REFLECTION, REFRACTION = 1, 2
 
 
 @dataclass(frozen=True)

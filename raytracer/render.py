@@ -97,7 +97,8 @@ def render_terms(
 
     Takes the same options as :func:`render`. The images are ``"ambient"``,
     ``"diffuse"``, ``"specular"`` (of what the camera rays hit directly),
-    ``"reflection"`` (everything that arrives through mirror bounces) and
+    ``"reflection"`` (everything that arrives through a first bounce off a
+    mirror), ``"refraction"`` (everything through a first transmission) and
     ``"beauty"``, their sum: the image :func:`render` returns, up to the rounding
     of adding the terms in another order (about 1e-16).
     """
@@ -136,6 +137,8 @@ def render_full(
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
         aggregate = Aggregate(world, accelerate=settings.accelerate)
+        if plan.transparent_shadows:
+            aggregate.by_opacity(world.materials.mt)
     job = _Job(world, aggregate, plan, settings, terms)
     for tile, images, tile_stats in _run(job, tiles, settings.workers, settings.progress):
         rows = slice(tile.y0, tile.y0 + tile.height)

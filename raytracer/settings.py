@@ -44,6 +44,10 @@ class RenderSettings:
         Bytes one tile may use while it renders (None: the default budget).
     progress : bool or None
         Show a progress bar on stderr (None: when stderr is a terminal).
+    transmission : bool
+        Render transparent materials (``mt > 0``) as transparent: transmitted
+        rays and transparent shadows (docs/contract.md section 7). False renders
+        them opaque, as the course's own reference images did.
     accelerate : bool or None
         Build a BVH for primitive kinds with many primitives (None), for every
         kind (True) or for none (False: brute force, the reference the BVH is
@@ -72,6 +76,7 @@ class RenderSettings:
     workers: int = 1
     memory: int | None = None
     progress: bool | None = False
+    transmission: bool = True
     accelerate: bool | None = None
     exhaustive: bool = False
     # Derived once from the fields above.
@@ -102,6 +107,7 @@ class RenderSettings:
             "depth": int(self.depth),
             "dtype": dtype,
             "jitter": bool(self.jitter),
+            "transmission": bool(self.transmission),
             "seed": int(self.seed),
             "workers": int(self.workers),
             "memory": None if self.memory is None else int(self.memory),

@@ -11,7 +11,7 @@ from collections import Counter
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-RAY_KINDS = ("camera", "shadow", "bounce")
+RAY_KINDS = ("camera", "shadow", "bounce", "refraction")
 
 
 @dataclass
@@ -22,7 +22,7 @@ class Stats:
     seconds: Counter = field(default_factory=Counter)
 
     def count(self, kind: str, n: int) -> None:
-        """Add ``n`` rays of ``kind`` (``camera``, ``shadow`` or ``bounce``)."""
+        """Add ``n`` rays of ``kind`` (one of :data:`RAY_KINDS`)."""
         self.rays[kind] += int(n)
 
     @contextmanager

@@ -94,6 +94,52 @@ def reflect(d: NDArray, n: NDArray) -> NDArray:
     return d - 2.0 * dot(d, n) * n
 
 
+def refract(u: NDArray, n: NDArray, eta: NDArray) -> tuple[NDArray, NDArray]:
+    """Snell's law: the transmitted direction of unit ``u`` through a surface of unit normal ``n``.
+
+    Parameters
+    ----------
+    u : (3, N) float
+        Unit incoming directions.
+    n : (3, N) float
+        Unit normals facing the incoming rays (``u . n <= 0``).
+    eta : (N,) float
+        The ratio of the indices of refraction, from the incoming side's over the
+        far side's (``1 / mtn`` entering glass from air, ``mtn`` leaving it).
+
+    Returns
+    -------
+    direction : (3, N) float
+        ``eta u + (eta c1 - sqrt(k)) n`` with ``c1 = -u . n`` and
+        ``k = 1 - eta^2 (1 - c1^2)``: unit up to rounding. Where ``k < 0`` (total
+        internal reflection) the mirror direction ``u - 2 (u . n) n`` instead.
+    total : (N,) bool
+        Where the reflection was total.
+
+    Examples
+    --------
+    Straight through at normal incidence, whatever the index; bent towards the
+    normal entering a denser medium:
+
+    >>> u, n = np.array([[0.0], [0.0], [-1.0]]), np.array([[0.0], [0.0], [1.0]])
+    >>> refract(u, n, np.array([1 / 1.5]))[0].ravel().tolist()
+    [0.0, 0.0, -1.0]
+    >>> s = np.sqrt(0.5)
+    >>> d, total = refract(np.array([[s], [0.0], [-s]]), n, np.array([1 / 1.5]))
+    >>> round(float(d[0, 0]), 6), bool(total[0])
+    (0.471405, False)
+    >>> bool(refract(np.array([[s], [0.0], [-s]]), n, np.array([1.5]))[1][0])
+    True
+    """
+    c1 = np.minimum(-dot(u, n), 1.0)  # rounding may push |u . n| a hair past 1
+    k = 1.0 - eta * eta * (1.0 - c1 * c1)
+    total = k < 0
+    transmitted = eta * u + (eta * c1 - np.sqrt(np.maximum(k, 0.0))) * n
+    if total.any():
+        transmitted = np.where(total, u + 2.0 * c1 * n, transmitted)
+    return transmitted, total
+
+
 def affine_rows(m: NDArray, v: NDArray, *, translate: bool) -> list[NDArray]:
     """The three components of ``m v`` (plus the translation for points), as a list.
 

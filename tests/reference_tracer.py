@@ -1,4 +1,4 @@
-"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3, 5 and 6.
+"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3 and 5-8.
 
 This module is a test oracle: an independent second reading of the rendering contract,
 to be compared with the vectorised renderer. It uses the project's scene *parser* and
@@ -28,7 +28,19 @@ Simplifications, on purpose:
   normal, lifts a spawned ray off the triangle's plane, so it cannot hit its own triangle
   (it could meet a neighbour across a concave edge within ~1e-7: edge pixels only).
   Normals are the flat face normals; the renderer's optional smooth shading is not covered.
-* Spot lights (the course's unimplemented type) contribute nothing.
+* Refraction (SPEC.md section 7): the transmitted ray starts on the far side,
+  ``p - n * 1e-7 * max(1, |p|)``, a totally reflected one on the near side, like a mirror
+  ray. A transparent shadow ray is followed from crossing to crossing: after each surface
+  it crosses it starts again just past it (the same offset, to the far side), keeps its
+  direction and counts hits up to the light as before. Two surfaces closer together along
+  it than that offset (~1e-7 relative) may count as one.
+* Area lights (SPEC.md section 8) are replaced, when the world is built, by their
+  sqrt(N) x sqrt(N) sample points: ordinary point lights of colour/N, each with its own
+  shadow ray. A light of side 0 or with N = 1 becomes the single point light at its
+  centre with the whole colour, so that it equals a point light exactly (not only up to
+  the rounding of N times colour/N). Jitter is not covered.
+* Spot lights (the Berkeley dialect's type 2) contribute nothing; the primitives of
+  section 9 are not covered (a plug-in kind can register its own, see :data:`SURFACES`).
 * No jitter: samples sit on the regular k x k grid of SPEC.md section 2.
 """
 
@@ -53,7 +65,9 @@ from raytracer.scene.model import (
 from raytracer.scene.obj import read_obj
 
 __all__ = [
+    "AREA_SIDE",
     "SURFACES",
+    "area_light_points",
     "instance_matrix",
     "render_reference",
     "trace_reference",
@@ -191,15 +205,55 @@ SURFACES: dict = {}
 @dataclass
 class _World:
     surfaces: list[_Ball | _Mesh]  # in placement order (it breaks ties)
-    points: list[tuple[np.ndarray, np.ndarray, float, float]]  # position, colour, falloff, dead
+    # Point lights, area-light samples among them: position, colour, falloff, deaddistance.
+    points: list[tuple[np.ndarray, np.ndarray, float, float]]
     directionals: list[tuple[np.ndarray, np.ndarray]]  # travel direction (unit), colour
     ambient: np.ndarray
+    transmission: bool = True  # False: mt is ignored, every surface is opaque (the course)
     camera: tuple[np.ndarray, ...] | None = None  # eye, LL, LR, UL, UR
 
 
-def _build_world(scene: Scene) -> _World:
+AREA_SIDE = 0.3  # SPEC.md section 8: the side of an area light that gives none
+
+
+def _is_area_light(light: Light, dialect: str) -> bool:
+    """Whether a light is an area light (SPEC.md section 8: the Stanford type 3)."""
+    members = LightKind.__members__
+    area = members.get("AREA")
+    if area is not None and area is not members.get("SPOT"):
+        return light.kind is area
+    # A model without its own member for it reads the Stanford type 3 as SPOT, the slot
+    # the course left for spot lights; the Berkeley dialect's spot light is its type 2.
+    return int(light.kind) == 3 and dialect == "stanford"
+
+
+def _grid_side(samples: int) -> int:
+    """The g of a g x g grid of ``samples`` points; a ValueError unless it is a square."""
+    g = math.isqrt(samples) if samples >= 1 else 0
+    if g < 1 or g * g != samples:
+        raise ValueError(f"light_samples must be a perfect square (1, 4, 9, ...), got {samples}")
+    return g
+
+
+def area_light_points(light: Light, m: np.ndarray, samples: int) -> list[np.ndarray]:
+    """Return the world positions of an area light's sample points (SPEC.md section 8).
+
+    The cell centres of a g x g grid (g = sqrt(samples)) on the square of side ``size``
+    in the light's local x-z plane, centred at its origin, mapped by ``m``; the order is
+    ``(a, b)`` row-major, ``a`` along local x. A side of 0 or one sample: the centre alone.
+    """
+    g = _grid_side(samples)
+    side = float(getattr(light, "size", AREA_SIDE))
+    if side == 0.0 or samples == 1:
+        return [_apply(m, np.zeros(3))]
+    cells = [((a + 0.5) / g - 0.5) * side for a in range(g)]
+    return [_apply(m, np.array([x, 0.0, z])) for x in cells for z in cells]
+
+
+def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 16) -> _World:
     """Walk the Render group depth-first in file order, placing everything it holds."""
-    world = _World([], [], [], np.zeros(3))
+    _grid_side(light_samples)
+    world = _World([], [], [], np.zeros(3), transmission)
     defs = scene.definitions
 
     def walk(group: Group, parent: np.ndarray) -> None:
@@ -227,14 +281,21 @@ def _build_world(scene: Scene) -> _World:
 
     def place_light(light: Light, m: np.ndarray) -> None:
         color = np.array(light.color, dtype=float)
-        if light.kind is LightKind.AMBIENT:
+        if _is_area_light(light, scene.dialect):
+            # Each sample point is a point light of colour/N (SPEC.md section 8).
+            points = area_light_points(light, m, light_samples)
+            for position in points:
+                world.points.append(
+                    (position, color / len(points), light.falloff, light.deaddistance)
+                )
+        elif light.kind is LightKind.AMBIENT:
             world.ambient = world.ambient + color
         elif light.kind is LightKind.POINT:
             world.points.append((_apply(m, np.zeros(3)), color, light.falloff, light.deaddistance))
         elif light.kind is LightKind.DIRECTIONAL:
             direction = m[:3, :3] @ np.array([0.0, 0.0, -1.0])  # a vector: w = 0, no translation
             world.directionals.append((direction / np.linalg.norm(direction), color))
-        # LightKind.SPOT: the course never implemented it; it contributes nothing.
+        # The Berkeley spot light: the course never implemented it; it contributes nothing.
 
     root = defs[scene.render]
     if not isinstance(root, Group):
@@ -259,18 +320,68 @@ def _nearest(
     return best
 
 
+def _lift(p: np.ndarray) -> float:
+    """How far a spawned ray starts from the surface point ``p``."""
+    return _OFFSET * max(1.0, float(np.linalg.norm(p)))
+
+
+def _light_share(world: _World, start: np.ndarray, to_light: np.ndarray, target) -> float:
+    """Return the share of a light that reaches ``start`` along the unit ``to_light``.
+
+    ``target`` is the light's position (None: a directional light, at infinity). 1 is
+    unshadowed, 0 in full shadow. Without transmission any surface on the way blocks the
+    light; with it, the shadow ray is not bent, each surface it crosses passes ``mt`` of
+    what reaches it, and an opaque one (``mt = 0``) blocks it (SPEC.md sections 3, 7).
+    """
+    share, origin = 1.0, start
+    while True:
+        if target is None:
+            hit = _nearest(world, origin, to_light)
+        else:
+            reach = float(to_light @ (target - origin))  # what is left of the way
+            hit = _nearest(world, origin, to_light, (1.0 - 1e-9) * reach)
+        if hit is None:
+            return share
+        t, surface, index = hit
+        mt = surface.material.mt
+        if not (world.transmission and mt > 0.0):
+            return 0.0
+        share *= mt
+        # Go on from just past the crossing: off the surface, on its far side.
+        p = origin + t * to_light
+        n = surface.normal(p, index)
+        if n @ to_light < 0.0:
+            n = -n  # the side the shadow ray leaves to
+        origin = p + n * _lift(p)
+
+
+def _refracted(u: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray | None:
+    """Snell's law: the transmitted direction of unit ``u`` through the normal ``n``.
+
+    ``n`` is unit and faces the ray (``u . n <= 0``); ``eta`` is the index of refraction
+    on the ray's side over that on the far side. None for total internal reflection.
+    """
+    c1 = -float(u @ n)
+    k = 1.0 - eta * eta * (1.0 - c1 * c1)
+    if k < 0.0:
+        return None
+    return eta * u + (eta * c1 - math.sqrt(k)) * n
+
+
 def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: int, depth: int):
-    """Colour seen along a ray (SPEC.md section 3), recursing for mirror bounces."""
+    """Colour seen along a ray (SPEC.md sections 3 and 7), recursing for secondary rays."""
     u = direction / np.linalg.norm(direction)
     hit = _nearest(world, origin, u)
     if hit is None:
         return np.zeros(3)
     t, surface, index = hit
     p = origin + t * u
-    n = surface.normal(p, index)
+    outward = surface.normal(p, index)  # spheres: out of the solid; triangles: by winding
+    entering = float(outward @ u) < 0.0
+    n = outward
     if n @ u > 0.0:
         n = -n  # the ray arrived from inside (a sphere) or the back (a triangle): face the ray
-    spawn = p + n * _OFFSET * max(1.0, float(np.linalg.norm(p)))
+    near = p + n * _lift(p)  # where shadow and mirror rays start: the ray's side
     mat = surface.material
     c = np.array(mat.color, dtype=float)
     specular = mat.msm * c + (1.0 - mat.msm) * np.ones(3)
@@ -287,24 +398,46 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
         if nl <= 0.0:
             continue
         if target is None:
-            if _nearest(world, spawn, to_light) is not None:
-                continue
+            share = _light_share(world, near, to_light, None)
         else:
-            reach = float(np.linalg.norm(target - spawn))
-            if _nearest(world, spawn, (target - spawn) / reach, (1.0 - 1e-9) * reach) is not None:
-                continue
+            reach = float(np.linalg.norm(target - near))
+            share = _light_share(world, near, (target - near) / reach, target)
+        if share == 0.0:
+            continue
+        intensity = share * intensity
         r = -to_light + 2.0 * nl * n
         # Python's 0.0 ** 0.0 is 1.0, which is the contract's x^0 = 1.
         highlight = max(-float(r @ u), 0.0) ** mat.msp
         colour = colour + mat.ml * c * intensity * nl + mat.ms * specular * intensity * highlight
 
-    if mat.mr > 0.0 and bounce < depth:
-        mirror = u - 2.0 * (u @ n) * n
-        colour = colour + mat.mr * _radiance(world, spawn, mirror, bounce + 1, depth)
+    if bounce >= depth:
+        return colour
+    mirror = u - 2.0 * (u @ n) * n
+    if mat.mr > 0.0:
+        colour = colour + mat.mr * _radiance(world, near, mirror, bounce + 1, depth)
+    if world.transmission and mat.mt > 0.0:
+        # Snell's law (SPEC.md section 7): mtn <= 0 reads as 1; outside is air.
+        index_of_refraction = mat.mtn if mat.mtn > 0.0 else 1.0
+        eta = 1.0 / index_of_refraction if entering else index_of_refraction
+        through = _refracted(u, n, eta)
+        if through is None:  # total internal reflection: the share goes to the mirror ray
+            seen = _radiance(world, near, mirror, bounce + 1, depth)
+        else:
+            far = p - n * _lift(p)  # the far side of the surface
+            seen = _radiance(world, far, through, bounce + 1, depth)
+        colour = colour + mat.mt * seen
     return colour
 
 
-def trace_reference(scene: Scene, origin, direction, depth: int = 3) -> np.ndarray:
+def trace_reference(
+    scene: Scene,
+    origin,
+    direction,
+    depth: int = 3,
+    *,
+    transmission: bool = True,
+    light_samples: int = 16,
+) -> np.ndarray:
     """Return the colour seen along one primary ray (bounce count 0).
 
     Parameters
@@ -314,14 +447,19 @@ def trace_reference(scene: Scene, origin, direction, depth: int = 3) -> np.ndarr
     origin, direction : array_like
         The ray, world coordinates; the direction need not be unit length.
     depth : int
-        The mirror-bounce limit (0: no bounces).
+        The bounce limit for mirror and transmitted rays (0: no bounces).
+    transmission : bool
+        Transparent materials as SPEC.md section 7 says (default); False renders every
+        surface opaque, with opaque shadows, as the course's reference images did.
+    light_samples : int
+        Sample points N of each area light, a perfect square (SPEC.md section 8).
 
     Returns
     -------
     numpy.ndarray
         Shape (3,), float64, unclipped.
     """
-    world = _build_world(scene)
+    world = _build_world(scene, transmission, light_samples)
     return _radiance(world, np.asarray(origin, float), np.asarray(direction, float), 0, depth)
 
 
@@ -332,8 +470,11 @@ def render_reference(
     spp: int = 4,
     depth: int = 3,
     shift: tuple[float, float] = (0.0, 0.0),
+    transmission: bool = True,
+    light_samples: int = 16,
+    pixels=None,
 ) -> np.ndarray:
-    """Render a scene per SPEC.md sections 2-3, one sample at a time.
+    """Render a scene per SPEC.md sections 2-3 and 6-8, one sample at a time.
 
     Parameters
     ----------
@@ -344,35 +485,49 @@ def render_reference(
     spp : int
         Samples per pixel, a perfect square k*k (SPEC.md counts k per pixel edge).
     depth : int
-        The mirror-bounce limit.
+        The bounce limit for mirror and transmitted rays.
     shift : tuple of float
         ``(dx, dy)``: every sample moved right by dx and down by dy pixels (default none).
         A tiny shift tells the pixels where the image jumps (a sample on a silhouette or a
         mesh edge, where two tracers may rightly differ) from the ones where it is smooth.
+    transmission : bool
+        Transparent materials as SPEC.md section 7 says (default); False renders every
+        surface opaque, with opaque shadows, as the course's reference images did.
+    light_samples : int
+        Sample points N of each area light, a perfect square (SPEC.md section 8).
+    pixels : sequence of (int, int), optional
+        Render only these pixels ``(x, y)`` (column, row from the top) of the W x H image:
+        the result is then of shape (len(pixels), 3), in the order given.
 
     Returns
     -------
     numpy.ndarray
-        Shape (H, W, 3), float64, unclipped, row 0 at the top.
+        Shape (H, W, 3), float64, unclipped, row 0 at the top; (P, 3) with ``pixels``.
     """
     k = math.isqrt(spp)
     if k < 1 or k * k != spp:
         raise ValueError(f"spp must be a perfect square (k*k samples), got {spp}")
     width, height = size
-    world = _build_world(scene)
+    world = _build_world(scene, transmission, light_samples)
     if world.camera is None:
         raise ValueError("the rendered group holds no camera")
     eye, ll, lr, ul, ur = world.camera
     dx, dy = shift
+
+    def pixel(x: int, y: int) -> np.ndarray:
+        total = np.zeros(3)
+        for j in range(k):
+            for i in range(k):
+                u = (x + (i + 0.5) / k + dx) / width
+                v = 1.0 - (y + (j + 0.5) / k + dy) / height
+                target = (1 - u) * ((1 - v) * ll + v * ul) + u * ((1 - v) * lr + v * ur)
+                total += _radiance(world, eye, target - eye, 0, depth)
+        return total / (k * k)  # box filter: the plain mean
+
+    if pixels is not None:
+        return np.array([pixel(x, y) for x, y in pixels]).reshape(-1, 3)
     image = np.zeros((height, width, 3))
     for y in range(height):
         for x in range(width):
-            total = np.zeros(3)
-            for j in range(k):
-                for i in range(k):
-                    u = (x + (i + 0.5) / k + dx) / width
-                    v = 1.0 - (y + (j + 0.5) / k + dy) / height
-                    target = (1 - u) * ((1 - v) * ll + v * ul) + u * ((1 - v) * lr + v * ur)
-                    total += _radiance(world, eye, target - eye, 0, depth)
-            image[y, x] = total / (k * k)  # box filter: the plain mean
+            image[y, x] = pixel(x, y)
     return image

@@ -319,3 +319,96 @@ def test_first_minimum_is_argmin_along_the_first_axis(rows, cols, seed):
     assert row.dtype == np.intp
     nearest[:] = -1  # a copy, not a view of the input
     assert (t >= 0).all()
+
+
+# --------------------------------------------------------------------------------------
+# Transparent shadows: the product of mt over every crossing on a segment
+
+
+def glass_cloud(rng, count):
+    """A scene of ``count`` spheres, each of one of four materials (mt 0, .3, .6, 1)."""
+    from raytracer.scene import parse_scene
+    from raytracer.world import flatten
+
+    spheres = []
+    for i in range(count):
+        c = rng.uniform(-6, 6, size=3)
+        r = rng.uniform(0.3, 1.5)
+        spheres.append(f"(I s{i} b{i % 4} (S {r} {r} {r}) (T {c[0]} {c[1]} {c[2]}))")
+    text = "".join(
+        f"(Material m{k} (ml 1) (mt {mt})) (Sphere b{k} (material m{k}))"
+        for k, mt in enumerate((0, 0.3, 0.6, 1))
+    )
+    text += f"(Camera c) (G g (I c1 c (T 0 0 30)) {' '.join(spheres)}) (Render g)"
+    world = flatten(parse_scene(text))
+    centres = world.shapes[0].world_from_object[:, :, 3]
+    radii = np.linalg.norm(world.shapes[0].world_from_object[:, :, 0], axis=1)
+    return world, centres, radii
+
+
+def expected_transmittance(world, centres, radii, o, d, t_min, t_max):
+    """Scalar reference: every root of every sphere in the open segment, one by one."""
+    mt = world.materials.mt[world.shapes[0].material]
+    out = np.ones(d.shape[1])
+    for i in range(d.shape[1]):
+        origin = o[:, min(i, o.shape[1] - 1)]
+        for c, r, m in zip(centres, radii, mt, strict=True):
+            f = origin - c
+            b = f @ d[:, i]
+            disc = b * b - (f @ f - r * r)
+            if disc <= 0:
+                continue
+            for t in (-b - np.sqrt(disc), -b + np.sqrt(disc)):
+                if t_min[i] < t < t_max[i]:
+                    out[i] *= m
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.integers(1, 60), shared=st.booleans())
+@example(seed=3, count=60, shared=True)
+@example(seed=4, count=60, shared=False)
+def test_transmittance_is_the_product_of_mt_over_every_crossing(seed, count, shared):
+    _transmittance_case(seed, count, shared)
+
+
+def _transmittance_case(seed, count, shared):
+    """Compare the aggregate with the scalar reference; returns the expected values."""
+    rng = np.random.default_rng(seed)
+    world, centres, radii = glass_cloud(rng, count)
+    n = 200
+    o = rng.uniform(-9, 9, size=(3, 1 if shared else n))
+    d = normalize(rng.normal(size=(3, n)))
+    t_min = np.zeros(n)
+    t_max = rng.uniform(1, 25, size=n)
+    expected = expected_transmittance(world, centres, radii, o, d, t_min, t_max)
+    mt = world.materials.mt
+    for accelerate in (None, True, False):
+        aggregate = Aggregate(world, accelerate=accelerate)
+        light = {"light_position": o} if shared else {}
+        got = aggregate.transmittance(ShadowBatch(o, d, t_min, t_max, **light), mt)
+        # Roots within rounding of the segment's ends may count either way.
+        np.testing.assert_allclose(got, expected, atol=1e-12, err_msg=f"accelerate={accelerate}")
+    return expected
+
+
+def test_the_transmittance_property_sees_blocked_and_dimmed_rays():
+    # Not vacuous: in a crowd of 60 spheres some rays are blocked, some only dimmed.
+    for shared in (True, False):
+        expected = _transmittance_case(seed=3, count=60, shared=shared)
+        assert (expected == 0).any() and ((expected > 0) & (expected < 1)).any()
+
+
+def test_transmittance_ignores_the_excluded_primitive_and_counts_spheres_twice():
+    world, centres, radii = glass_cloud(np.random.default_rng(0), 1)
+    c, r = centres[0], radii[0]
+    mt = np.array([0.0, 0.3, 0.6, 1.0])
+    world_mt = mt[world.shapes[0].material[0]]
+    # A ray through the centre: two crossings.
+    o = (c - np.array([0.0, 0.0, 3 * r]))[:, None]
+    d = np.array([[0.0], [0.0], [1.0]])
+    aggregate = Aggregate(world)
+    through = aggregate.transmittance(ShadowBatch(o, d, 0.0, 6 * r), world.materials.mt)
+    assert through[0] == world_mt**2
+    ignored = ShadowBatch(o, d, 0.0, 6 * r, exclude=np.array([0]))
+    assert aggregate.transmittance(ignored, world.materials.mt)[0] == 1.0

@@ -380,3 +380,14 @@ def test_python_dash_m_raytracer_reports_a_scene_error(tmp_path):
     assert done.stderr.startswith(f"{scene}:5:21: singular transform")
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert not out.exists()
+
+
+def test_opaque_renders_glass_as_the_course_reference_did(capsys, tmp_path):
+    glass = tmp_path / "glass.scd"
+    glass.write_text(SCENE.replace("(mr 0))", "(mr 0) (mt .6) (mtn 1.5))", 1))
+    out = tmp_path / "out.npy"
+    code, _, err = run(capsys, glass, out, "--size", "12x10", "--opaque", "--quiet")
+    assert code == 0, err
+    expected = expected_image(glass, transmission=False)
+    np.testing.assert_array_equal(np.load(out), expected.astype(np.float32))
+    assert not np.array_equal(expected, expected_image(glass))  # the glass does show

@@ -34,9 +34,13 @@ NUDGE = 1e-7  # pixels: the sample-grid shift that finds the pixels where the im
 
 
 def compare(scene, size, spp, depth) -> np.ndarray:
-    """Render with both tracers, check the agreement; return per-pixel max abs differences."""
-    image = raytracer.render(scene, size=size, spp=spp, depth=depth)
-    reference = render_reference(scene, size=size, spp=spp, depth=depth)
+    """Render with both tracers, check the agreement; return per-pixel max abs differences.
+
+    Materials render opaque here (dunkit's rings have mt 0.4): these bars are for the
+    mesh intersection itself; glass meshes are compared in tests/test_refraction.py.
+    """
+    image = raytracer.render(scene, size=size, spp=spp, depth=depth, transmission=False)
+    reference = render_reference(scene, size=size, spp=spp, depth=depth, transmission=False)
     assert image.shape == reference.shape == (size[1], size[0], 3)
     assert not np.isnan(image).any() and np.isfinite(image).all()
     assert reference.max() > 0.05, "the scene must show something"
@@ -50,7 +54,9 @@ def compare(scene, size, spp, depth) -> np.ndarray:
         assert off.mean() <= 1 - ACCEPT_SHARE, f"{off.sum()} pixels beyond {tolerance}"
         jump = np.zeros_like(diff)
         for shift in ((NUDGE, 0.0), (-NUDGE, 0.0), (0.0, NUDGE), (0.0, -NUDGE)):
-            moved = render_reference(scene, size=size, spp=spp, depth=depth, shift=shift)
+            moved = render_reference(
+                scene, size=size, spp=spp, depth=depth, shift=shift, transmission=False
+            )
             jump = np.maximum(jump, np.abs(moved - reference).max(axis=2))
         unexplained = off & (jump < diff / 2)
         rows, cols = np.nonzero(unexplained)

@@ -188,3 +188,26 @@ def test_the_plan_never_changes_the_image(material):
     b = render_full(s, size=(10, 10), spp=4, depth=2, exhaustive=True).image
     assert np.array_equal(a, b)
     assert a.max() > 0
+
+
+def test_glass_turns_on_transmission_and_transparent_shadows():
+    s = scene("(ma .2) (ml .5) (mr 0) (mt .5) (mtn 1.5)", ALL_LIGHTS, ALL_INSTANCES)
+    plan = plan_of(s)
+    assert plan.transmission and plan.transparent_shadows and plan.depth == 3
+    assert {"transmission", "transparent_shadows", "bounce"} <= set(plan.effects)
+    _, counts = rays(s)
+    assert counts["refraction"] > 0 and counts["bounce"] == 0
+    # No bounces allowed: no transmission pass, but shadows still see through glass.
+    plan = plan_of(s, depth=0)
+    assert not plan.transmission and plan.transparent_shadows and plan.depth == 0
+    # As the course's reference renders: glass is opaque.
+    plan = plan_of(s, transmission=False)
+    assert not plan.transmission and not plan.transparent_shadows and plan.depth == 0
+
+
+def test_opaque_scenes_keep_the_any_hit_shadow_query():
+    s = scene("(ma .2) (ml .5) (ms .5) (mr .5)", ALL_LIGHTS, ALL_INSTANCES)
+    plan = plan_of(s)
+    assert not plan.transmission and not plan.transparent_shadows
+    _, counts = rays(s)
+    assert counts["refraction"] == 0

@@ -7,15 +7,23 @@ exactly along -z and hits a sphere at (0, 0, -5) on its pole (0, 0, -4), where t
 OBJ text written to ``tmp_path``) sit in the plane z = -5 around that same centre ray.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from reference_tracer import instance_matrix, render_reference, trace_reference
+from reference_tracer import (
+    AREA_SIDE,
+    _refracted,
+    area_light_points,
+    instance_matrix,
+    render_reference,
+    trace_reference,
+)
 
 from raytracer.scene import parse_scene
-from raytracer.scene.model import Transform
+from raytracer.scene.model import Light, Transform
 
 CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
 C = np.array([0.2, 0.5, 0.8])
@@ -152,9 +160,16 @@ def test_light_inside_a_sphere_seen_from_outside_contributes_nothing():
     assert np.all(centre(s) == 0.0)
 
 
-def test_spot_light_contributes_nothing():
-    extra = "(Light spot (type 3) (color 1 1 1))"
-    s = scene(mat(ml=1, ms=1) + BALL, "(I b ball (T 0 0 -5)) (I l spot)", extra)
+def test_berkeley_spot_light_contributes_nothing():
+    # The Berkeley dialect's type 2 (its type 3 is ambient; the Stanford type 3 is an area
+    # light, below).
+    text = (
+        "(Material m (color .2 .5 .8) (kd 1) (ks 1))"
+        f"{BALL}{CAMERA}(Light spot (type 2) (color 1 1 1))"
+        "(G g (I c cam) (I b ball (T 0 0 -5)) (I l spot))(Render g)"
+    )
+    s = parse_scene(text)
+    assert s.dialect == "berkeley"
     assert np.all(centre(s) == 0.0)
 
 
@@ -400,3 +415,281 @@ def test_triangle_shadows_a_sphere(tmp_path: Path):
 
     assert pole("1.5 0 -2") == pytest.approx(C * A, rel=1e-15)
     assert pole("1.5 3 -2") == pytest.approx(C * A + 0.8 * C, rel=1e-14)
+
+
+# --------------------------------------------------------------------------
+# Refraction (SPEC.md section 7)
+
+GLASS_BALL = "(Sphere glass (material gl))"
+TARGET = "(Sphere target (material b))"
+
+
+def glass(name="gl", **coefficients):
+    """A transparent material of colour C: ``mt`` and ``mtn`` as given, the rest 0."""
+    return mat(name, **({"mt": 0.5, "mtn": 1.5} | coefficients))
+
+
+@pytest.mark.parametrize("index", [1.5, 2.5, 0])
+def test_a_ray_through_the_centre_of_a_glass_sphere_goes_straight_on(index):
+    # Head on, Snell's law bends nothing: the ray leaves the far pole (0, 0, -6) along -z and
+    # meets the sphere behind. Crossing both walls, it passes mt^2 of what it sees there; each
+    # wall adds its own ambient term g, the far one through one crossing.
+    materials = glass(ma=0.1, mtn=index) + mat("b", ma=0.6) + GLASS_BALL + TARGET
+    s = scene(materials, "(I f glass (T 0 0 -5)) (I k target (T 0 0 -10)) (I a amb)", AMBIENT)
+    g, b, mt = 0.1 * C * A, 0.6 * C * A, 0.5
+    assert centre(s) == pytest.approx(g + mt * (g + mt * b), rel=1e-12)
+    # Each crossing is a bounce: depth 1 ends the ray at the far wall, depth 0 at the near.
+    assert centre(s, depth=1) == pytest.approx(g + mt * g, rel=1e-12)
+    assert centre(s, depth=0) == pytest.approx(g, rel=1e-15)
+    # The course's renders: the glass is opaque.
+    assert centre(s, transmission=False) == pytest.approx(g, rel=1e-15)
+
+
+def test_transmission_adds_to_the_local_and_the_mirror_terms():
+    # One bounce: the mirror ray from the pole meets the sphere behind the camera, the
+    # transmitted one the far wall from inside (its local term only).
+    materials = glass(ma=0.1, mr=0.5) + mat("b", ma=0.6) + GLASS_BALL + TARGET
+    s = scene(materials, "(I f glass (T 0 0 -5)) (I k target (T 0 0 5)) (I a amb)", AMBIENT)
+    g, b = 0.1 * C * A, 0.6 * C * A
+    assert centre(s, depth=1) == pytest.approx(g + 0.5 * b + 0.5 * g, rel=1e-12)
+
+
+# A slab of glass between the planes z = -2 (normal +z) and z = -3 (normal -z), each a
+# square of side 20 as two triangles wound outward: open, but its winding tells in from out.
+SLAB = """\
+v -10 -10 -2
+v 10 -10 -2
+v 10 10 -2
+v -10 10 -2
+v -10 -10 -3
+v 10 -10 -3
+v 10 10 -3
+v -10 10 -3
+f 1 2 3
+f 1 3 4
+f 5 7 6
+f 5 8 7
+"""
+
+
+@pytest.mark.parametrize("index", [1.5, 2.5])
+def test_a_glass_slab_shifts_a_ray_sideways_by_snells_law(tmp_path: Path, index):
+    # A ray from the origin 30 degrees off -z enters the slab at x1 = 2 tan 30, bends to
+    # theta2 = asin(sin 30 / index), crosses it to x2 = x1 + tan theta2 and leaves parallel
+    # to where it came from. A small target two units further on that line is hit; the
+    # straight line (mtn 1) passes it by d sin(30 - theta2) / cos theta2 > 0.1.
+    theta1 = math.radians(30)
+    theta2 = math.asin(math.sin(theta1) / index)
+    direction = np.array([math.sin(theta1), 0.0, -math.cos(theta1)])
+    exit_point = np.array([2 * math.tan(theta1) + math.tan(theta2), 0.0, -3.0])
+    target = exit_point + 2 * direction
+    body = "(I s tri) (I k target (S .05 .05 .05) (T {} {} {})) (I a amb)".format(*target)
+
+    def seen(mtn, **kwargs):
+        materials = glass("m", mtn=mtn) + mat("b", ma=1) + TARGET
+        s = mesh_scene(tmp_path, SLAB, materials, body, AMBIENT)
+        return trace_reference(s, [0, 0, 0], direction, **kwargs)
+
+    assert seen(index) == pytest.approx(0.5**2 * C * A, rel=1e-12)
+    assert np.all(seen(index, transmission=False) == 0.0)
+    assert np.all(seen(1) == 0.0)
+
+
+def test_total_internal_reflection_inside_a_glass_sphere_repeats(tmp_path: Path):
+    # From (0, .9, 0) inside the unit glass sphere, a ray along +x meets the wall at
+    # sin(incidence) = .9 > 1/1.5: totally reflected, and (the angle of incidence in a
+    # sphere never changes) again at every bounce. Each wall adds its ambient term g and
+    # passes on mt of what it sees, so depth 3 gives g (1 + mt + mt^2 + mt^3), finite.
+    s = scene(glass(ma=0.1) + GLASS_BALL, "(I f glass) (I a amb)", AMBIENT)
+    g, mt = 0.1 * C * A, 0.5
+    expected = g * (1 + mt + mt**2 + mt**3)
+    assert trace_reference(s, [0, 0.9, 0], [1, 0, 0]) == pytest.approx(expected, rel=1e-12)
+    # At index 1 nothing is reflected: the ray leaves into the void, which is black.
+    s1 = scene(glass(ma=0.1, mtn=1) + GLASS_BALL, "(I f glass) (I a amb)", AMBIENT)
+    assert trace_reference(s1, [0, 0.9, 0], [1, 0, 0]) == pytest.approx(g, rel=1e-12)
+
+
+@pytest.mark.parametrize("height", [1 / 1.5, 0.999, 1 - 1e-9])
+def test_grazing_and_critical_rays_inside_glass_stay_finite(height):
+    # At the critical angle (sin = 1/mtn, k = 0) and at grazing incidence from inside.
+    body = "(I f glass) (I a amb) (I l sun (R 30 1 1 0))"
+    s = scene(glass(ma=0.1, ml=0.5, ms=0.5, msp=20, mr=0.3) + GLASS_BALL, body, AMBIENT + HEAD_ON)
+    colour = trace_reference(s, [0, height, 0], [1, 0, 0], depth=6)
+    assert np.all(np.isfinite(colour)) and colour.max() > 0
+
+
+def test_a_camera_inside_a_glass_sphere_sees_out_through_it():
+    # From the centre every ray leaves head on, unbent: the inside wall's ambient term g
+    # and mt of the sphere the wall hides.
+    materials = glass(ma=0.1) + mat("b", ma=0.6) + GLASS_BALL + TARGET
+    s = scene(materials, "(I f glass (S 2 2 2)) (I k target (T 0 0 -5)) (I a amb)", AMBIENT)
+    assert centre(s) == pytest.approx(0.1 * C * A + 0.5 * 0.6 * C * A, rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_refracted_direction_obeys_snells_law(seed):
+    # Against the geometry of Snell's law, not its vector formula: unit length, in the plane
+    # of the ray and the normal, on the far side, sin(theta2) = eta sin(theta1).
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        if u @ n > 0:
+            u = -u
+        eta = rng.uniform(0.3, 3.0)
+        sin1 = np.linalg.norm(np.cross(u, n))
+        w = _refracted(u, n, eta)
+        if eta * sin1 > 1 + 1e-12:
+            assert w is None
+            continue
+        if eta * sin1 > 1 - 1e-12:
+            continue  # the critical angle, within rounding
+        assert np.linalg.norm(w) == pytest.approx(1, abs=1e-12)
+        assert w @ n < 0
+        assert w @ np.cross(u, n) == pytest.approx(0, abs=1e-12)  # coplanar
+        assert np.linalg.norm(np.cross(w, n)) == pytest.approx(eta * sin1, abs=1e-12)
+        # Bent in the ray's own sense around the normal, not mirrored across it.
+        assert (w - (w @ n) * n) @ (u - (u @ n) * n) >= 0
+
+
+# --------------------------------------------------------------------------
+# Transparent shadows (SPEC.md section 7)
+
+# The light at (3, 0, 0) sees the pole (0, 0, -4) along (.6, 0, .8): the shadow ray passes
+# (1.5, 0, -2) and (.75, 0, -3), clear of the camera ray along the z axis.
+OCCLUDED = "(I b ball (T 0 0 -5)) (I l bulb (T 3 0 0)) (I a amb)"
+ONE_GLASS = " (I o glass (S .3 .3 .3) (T 1.5 0 -2))"
+TWO_GLASS = ONE_GLASS + " (I o2 glass (S .2 .2 .2) (T .75 0 -3))"
+
+
+@pytest.mark.parametrize("index", [1, 2.5])
+def test_a_glass_occluder_passes_mt_squared_of_the_light(index):
+    # Crossed twice, and not bent, whatever its index.
+    materials = mat(ma=1, ml=1) + glass(mt=0.6, mtn=index) + BALL + GLASS_BALL
+    s = scene(materials, OCCLUDED + ONE_GLASS, SIDE_BULB + AMBIENT)
+    assert centre(s) == pytest.approx(C * A + 0.8 * C * 0.6**2, rel=1e-12)
+    # Opaque as the course drew it: the ambient term alone.
+    assert centre(s, transmission=False) == pytest.approx(C * A, rel=1e-15)
+
+
+def test_every_crossing_on_the_way_multiplies_the_light():
+    materials = mat(ma=1, ml=1) + glass(mt=0.6) + BALL + GLASS_BALL
+    s = scene(materials, OCCLUDED + TWO_GLASS, SIDE_BULB + AMBIENT)
+    assert centre(s) == pytest.approx(C * A + 0.8 * C * 0.6**4, rel=1e-12)
+
+
+def test_an_opaque_occluder_blocks_what_glass_lets_through():
+    materials = mat(ma=1, ml=1) + glass(mt=0.6) + mat("dark") + BALL + GLASS_BALL
+    opaque = " (I o3 dark_ball (S .2 .2 .2) (T .75 0 -3))"
+    s = scene(
+        materials + "(Sphere dark_ball (material dark))",
+        OCCLUDED + ONE_GLASS + opaque,
+        SIDE_BULB + AMBIENT,
+    )
+    assert centre(s) == pytest.approx(C * A, rel=1e-15)
+
+
+def test_a_directional_light_through_glass_at_any_distance():
+    # l = (.6, 0, .8): a glass ball 100 units up the light's line passes mt^2.
+    body = "(I b ball (T 0 0 -5)) (I o glass (T 60 0 76)) (I l sun (R {asin(.6)/dgr} 0 1 0))"
+    s = scene(mat(ml=1) + glass(mt=0.3) + BALL + GLASS_BALL, body, HEAD_ON)
+    assert centre(s) == pytest.approx(0.8 * C * I_SUN * 0.3**2, rel=1e-12)
+
+
+def test_glass_beyond_a_point_light_casts_no_shadow():
+    body = "(I b ball (T 0 0 -5)) (I o glass (S .3 .3 .3) (T 6 0 4)) (I l bulb (T 3 0 0))"
+    s = scene(mat(ml=1) + glass(mt=0.6) + BALL + GLASS_BALL, body, SIDE_BULB)
+    assert centre(s) == pytest.approx(0.8 * C, rel=1e-14)
+
+
+# --------------------------------------------------------------------------
+# Area lights (SPEC.md section 8)
+
+
+@dataclasses.dataclass(frozen=True)
+class _SizedLight(Light):
+    """A light with the side of an area light, for models that do not carry it yet."""
+
+    size: float = AREA_SIDE
+
+
+def with_side(s, name, side):
+    """The scene ``s`` with its light ``name`` given the area-light side ``side``."""
+    light = s.definitions[name]
+    if "size" in {f.name for f in dataclasses.fields(light)}:
+        light = dataclasses.replace(light, size=side)
+    else:
+        fields = {f.name: getattr(light, f.name) for f in dataclasses.fields(light)}
+        light = _SizedLight(**fields, size=side)
+    return dataclasses.replace(s, definitions=s.definitions | {name: light})
+
+
+PANEL = "(Light panel (type 3) (color 2 3 4) (falloff 1) (deaddistance .2))"
+POINT = "(Light panel (type 2) (color 2 3 4) (falloff 1) (deaddistance .2))"
+# A lit sphere, half in the shadow of a second one, under the light at (1, 3, 0).
+UNDER_LIGHT = "(I b ball (T 0 0 -5)) (I o ball (S .4 .4 .4) (T .5 1.5 -3.5)) (I l panel (T 1 3 0))"
+
+
+def test_the_stanford_type_3_is_an_area_light_and_lights():
+    s = scene(mat(ml=1) + BALL, UNDER_LIGHT, PANEL)
+    assert render_reference(s, size=(5, 5), spp=1).max() > 0
+
+
+@pytest.mark.parametrize(("side", "samples"), [(0.0, 16), (0.0, 64), (2.0, 1), (0.3, 1)])
+def test_an_area_light_of_side_0_or_one_sample_is_exactly_a_point_light(side, samples):
+    materials = mat(ma=0.2, ml=0.6, ms=0.4, msp=20, mr=0.3) + BALL
+    point = scene(materials, UNDER_LIGHT, POINT)
+    area = with_side(scene(materials, UNDER_LIGHT, PANEL), "panel", side)
+    expected = render_reference(point, size=(7, 7), spp=4)
+    assert expected.max() > 0
+    image = render_reference(area, size=(7, 7), spp=4, light_samples=samples)
+    np.testing.assert_array_equal(image, expected)
+
+
+def test_the_four_sample_points_are_the_cell_centres_placed_by_the_instance():
+    # Side 2, g = 2: local (+-.5, 0, +-.5); scaled by (1, 1, 3), turned a quarter about +z
+    # ((x, y, z) -> (-y, x, z)), moved by (1, 2, 3).
+    light = with_side(scene("", "", PANEL), "panel", 2.0).definitions["panel"]
+    transforms = (
+        Transform("S", (1.0, 1.0, 3.0), None),
+        Transform("R", (90.0, 0.0, 0.0, 1.0), None),
+        Transform("T", (1.0, 2.0, 3.0), None),
+    )
+    points = area_light_points(light, instance_matrix(transforms), 4)
+    expected = [(1, 1.5, 1.5), (1, 1.5, 4.5), (1, 2.5, 1.5), (1, 2.5, 4.5)]
+    assert sorted(tuple(p) for p in np.round(points, 12)) == expected
+
+
+def test_an_area_light_without_a_side_has_the_default_one():
+    light = scene("", "", PANEL).definitions["panel"]
+    points = area_light_points(light, np.eye(4), 4)
+    assert sorted(tuple(p) for p in np.round(points, 12)) == [
+        (x, 0, z) for x in (-0.075, 0.075) for z in (-0.075, 0.075)
+    ]
+    with pytest.raises(ValueError, match="perfect square"):
+        area_light_points(light, np.eye(4), 8)
+    with pytest.raises(ValueError, match="perfect square"):
+        render_reference(scene(mat(ml=1) + BALL, UNDER_LIGHT, PANEL), size=(1, 1), light_samples=5)
+
+
+# A panel of side 2 at the origin, turned to face -z by a quarter turn about +x, lights the
+# pole (0, 0, -4) from its 4 sample points (+-.5, +-.5, 0). A flat ellipsoid across the
+# shadow rays of the two with x = +.5 (x from .05 to .65 at z = -2, where they pass
+# x = .25) leaves the camera ray and the other two alone.
+SOFT = "(I b ball (T 0 0 -5)) (I l panel (R 90 1 0 0))"
+BLIND = " (I o blind (S .3 1 .1) (T .35 0 -2))"
+
+
+@pytest.mark.parametrize(("mt", "share"), [(0.0, 2.0), (0.5, 2.5), (None, 4.0)])
+def test_an_occluder_hiding_half_the_samples_lets_half_the_light_through(mt, share):
+    # Each sample: colour/4 with l = (-+.5, +-.5, 4)/sqrt(16.5), so n.l = 4/sqrt(16.5) and
+    # ml C (I/4) n.l = C I / sqrt(16.5). Through glass the hidden ones pass mt^2 each.
+    panel = "(Light panel (type 3) (color 1 1 1) (falloff 0))"
+    materials = mat(ml=1) + glass(mt=mt or 0.0) + BALL + "(Sphere blind (material gl))"
+    s = with_side(scene(materials, SOFT + (BLIND if mt is not None else ""), panel), "panel", 2.0)
+    expected = share * C / math.sqrt(16.5)
+    assert centre(s, light_samples=4) == pytest.approx(expected, rel=1e-12)
+    # A point light at the centre (0, 0, 0) lights the pole head on, past the occluder.
+    assert centre(s, light_samples=1) == pytest.approx(C, rel=1e-12)

@@ -396,7 +396,7 @@ def test_reflection_term_is_zero_without_bounces():
 def test_render_terms_sum_to_the_beauty_image(name):
     scene = parse_scene(INLINE[name])
     terms = render_terms(scene, size=(16, 16), spp=4, depth=3)
-    assert set(TERMS) == {"ambient", "diffuse", "specular", "reflection"}
+    assert set(TERMS) == {"ambient", "diffuse", "specular", "reflection", "refraction"}
     assert set(terms) == {*TERMS, "beauty"}
     total = sum(terms[name] for name in TERMS)
     np.testing.assert_allclose(total, terms["beauty"], rtol=0, atol=1e-12)
@@ -408,11 +408,56 @@ def test_render_terms_sum_to_the_beauty_image(name):
         assert terms[t].max() > 0, t
 
 
+GLASS_BALL = """
+(Material glass (color 1 1 1) (ma .1) (ml .1) (ms .4) (msp 30) (mr .2) (mt .7) (mtn 1.5))
+(Material wall (color .8 .5 .2) (ma .3) (ml .7))
+(Sphere s (material glass))
+(Sphere s2 (material wall))
+(Light amb (type 0) (color .3 .3 .3))
+(Light lamp (type 2) (color 1 1 1))
+(Camera c (l -.4) (r .4) (b -.4) (t .4) (n 1))
+(G g (I c1 c (T 0 0 5)) (I a1 amb) (I p1 lamp (T 2 3 4)) (I s1 s)
+     (I w1 s2 (S 20 20 1) (T 0 0 -4)))
+(Render g)
+"""
+
+
+def glass_scene():
+    return parse_scene(GLASS_BALL)
+
+
+def test_render_terms_split_reflection_and_refraction_and_still_sum_to_the_beauty():
+    scene = glass_scene()
+    terms = render_terms(scene, size=(16, 16), spp=4, depth=3)
+    total = sum(terms[name] for name in TERMS)
+    np.testing.assert_allclose(total, terms["beauty"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        terms["beauty"], raytracer.render(scene, size=(16, 16), spp=4, depth=3), rtol=0, atol=1e-12
+    )
+    assert terms["refraction"].max() > 0.05 and terms["reflection"].max() > 0.01
+    # Outside the ball (the corners see only the wall) there is neither.
+    for name in ("reflection", "refraction"):
+        assert np.all(terms[name][0, 0] == 0) and np.all(terms[name][-1, -1] == 0), name
+
+
+def test_without_transmission_glass_renders_as_the_course_reference_did():
+    scene = glass_scene()
+    opaque = render_full(scene, size=(16, 16), spp=1, depth=3, transmission=False)
+    glass = render_full(scene, size=(16, 16), spp=1, depth=3)
+    assert opaque.stats.rays["refraction"] == 0 and glass.stats.rays["refraction"] > 0
+    assert "transmission" not in opaque.plan.effects and "transmission" in glass.plan.effects
+    # The opaque render is the same scene with mt set to 0 (opaque shadows too).
+    text = GLASS_BALL.replace("(mt .7)", "(mt 0)")
+    reference = raytracer.render(parse_scene(text), size=(16, 16), spp=1, depth=3)
+    np.testing.assert_array_equal(opaque.image, reference)
+    assert not np.array_equal(opaque.image, glass.image)
+
+
 def test_an_ambient_only_scene_has_only_an_ambient_term():
     scene = one_sphere("(ma .7) (mr 0)", "(Light a (type 0) (color .5 .6 .7))", "(I a1 a)")
     terms = render_terms(scene, size=(7, 7), spp=4)
     assert terms["ambient"].max() > 0
-    for name in ("diffuse", "specular", "reflection"):
+    for name in ("diffuse", "specular", "reflection", "refraction"):
         assert np.all(terms[name] == 0), name
 
 
