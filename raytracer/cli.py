@@ -33,17 +33,25 @@ def _size(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
-def _spp(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    root = int(n**0.5 + 0.5) if n > 0 else 0
-    if n < 1 or root * root != n:
-        raise argparse.ArgumentTypeError(
-            f"samples per pixel must be a perfect square (1, 4, 9, 16, ...), got {n}"
-        )
-    return n
+def _square(what: str):
+    """An argparse type: a perfect square, ``what`` naming it in the message."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        root = int(n**0.5 + 0.5) if n > 0 else 0
+        if n < 1 or root * root != n:
+            raise argparse.ArgumentTypeError(
+                f"{what} must be a perfect square (1, 4, 9, 16, ...), got {n}"
+            )
+        return n
+
+    return parse
+
+
+_spp = _square("samples per pixel")
 
 
 def _non_negative(text: str) -> int:
@@ -154,6 +162,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="shade meshes with averaged vertex normals instead of flat faces",
     )
     p.add_argument(
+        "--light-samples",
+        type=_square("light samples"),
+        default=16,
+        metavar="N",
+        help="points each area light (type 3) is sampled by; a perfect square: a sqrt(N) x "
+        "sqrt(N) grid on the light's square, jittered with --jitter (default: 16)",
+    )
+    p.add_argument(
         "--opaque",
         action="store_true",
         help="render transparent materials (mt > 0) opaque, with opaque shadows, as the "
@@ -242,6 +258,7 @@ def settings_of(args: argparse.Namespace) -> RenderSettings:
         memory=None if args.memory is None else args.memory * 2**20,
         progress=None if not args.quiet else False,
         transmission=not args.opaque,
+        light_samples=args.light_samples,
     )
 
 

@@ -19,7 +19,8 @@ image stays the same as testing every wall (``tests/test_cull.py``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -150,6 +151,8 @@ class Walls:
     walls: Shape
     planes: TangentPlanes
     rest: Shape | None
+    # Light buffers for area lights' shadow rays on the rest (see dense.any_hit).
+    buffers: OrderedDict = field(default_factory=OrderedDict, compare=False)
     tree = False
 
     @classmethod
@@ -170,7 +173,7 @@ class Walls:
         """``(N,) bool``: whether each ray's segment meets any of the spheres."""
         blocked = self._walls_between(rays)
         if self.rest is not None:
-            blocked |= any_hit(self.rest, rays)
+            blocked |= any_hit(self.rest, rays, self.buffers)
         return blocked
 
     def _walls_between(self, rays: ShadowBatch) -> NDArray:

@@ -7,7 +7,8 @@ test more primitives than the few box tests that replace them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,8 @@ class Dense:
     """A shape whose primitives every ray tests (an accelerator that accelerates nothing)."""
 
     shape: Shape
+    # Light buffers for area lights' shadow rays (see any_hit), by light.
+    buffers: OrderedDict = field(default_factory=OrderedDict, compare=False)
     tree = False
 
     def closest(self, rays: Rays, best: Nearest) -> None:
@@ -36,11 +39,29 @@ class Dense:
 
     def any_hit(self, rays: ShadowBatch) -> NDArray:
         """``(N,) bool``: whether each ray's segment meets a primitive of the shape."""
-        return any_hit(self.shape, rays)
+        return any_hit(self.shape, rays, self.buffers)
 
 
-def any_hit(shape: Shape, rays: ShadowBatch) -> NDArray:
-    """Whether each ray's segment meets any primitive of ``shape`` (but its ``exclude``)."""
+def any_hit(shape: Shape, rays: ShadowBatch, buffers: OrderedDict | None = None) -> NDArray:
+    """Whether each ray's segment meets any primitive of ``shape`` (but its ``exclude``).
+
+    Shadow rays of an area light start at many points: the dense test then loses
+    the shortcut a shared origin gives the kernels, so where a cache of
+    ``buffers`` is given and the shape has several primitives, a light buffer
+    round the light (:func:`raytracer.tree.cached_buffer`) picks the few each
+    ray may meet instead.
+    """
+    if buffers is not None and rays.light_radius > 0 and len(shape.ids) > 1:
+        from raytracer.tree import MAX_BUFFERS, cached_buffer, pairs_blocked
+
+        buffer = cached_buffer(buffers, shape, rays, MAX_BUFFERS)
+        if buffer is not None:
+            t_min, t_max = rays.segments()
+            ray, prim, rest = buffer.candidates(rays.origin, rays.direction, t_min, t_max)
+            blocked = pairs_blocked(shape, rays, ray, prim)
+            if rest.size:  # rays in long cells: every primitive
+                blocked[rest] |= any_hit(shape, rays.take(rest))
+            return blocked
     t_min, t_max = rays.segments()
     blocked = np.zeros(rays.size, dtype=bool)
     for part in chunks(rays.size, len(shape.ids), shape):

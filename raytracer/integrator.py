@@ -24,7 +24,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import film, lights, shading, vecmath
+from raytracer import film, lights, sampling, shading, vecmath
 from raytracer.aggregate import Aggregate
 from raytracer.camera import Tile, camera_rays
 from raytracer.hits import NO_HIT, SurfaceHits
@@ -107,7 +107,7 @@ def render_tile(
         with stats.timer("surface"):
             at = aggregate.surface(rays, hits)
         # ---- Local shading, with a shadow ray per hit and light ----
-        ambient, diffuse, specular = _shade(world, aggregate, plan, at, stats)
+        ambient, diffuse, specular = _shade(world, aggregate, plan, settings, at, stats)
         with stats.timer("accumulate"):
             weight = rays.throughput
             if not terms:
@@ -146,7 +146,12 @@ def render_tile(
 
 
 def _shade(
-    world: World, aggregate: Aggregate, plan: Plan, at: SurfaceHits, stats: Stats
+    world: World,
+    aggregate: Aggregate,
+    plan: Plan,
+    settings: RenderSettings,
+    at: SurfaceHits,
+    stats: Stats,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
     m = world.materials
@@ -158,31 +163,25 @@ def _shade(
         with stats.timer("shade"):
             light = world.lights.ambient[:, None]
             ambient = shading.ambient(color, ma=m.ma[mat], ambient_light=light)
-    if not (plan.directional or plan.point):
+    if not (plan.directional or plan.point or plan.area):
         return ambient, diffuse, specular
 
     # Only hits that some light term can brighten get shadow rays.
     shadeable = (m.ml[mat] > 0) | (m.ms[mat] > 0)
-    L = world.lights
-    samples = [
-        lights.directional(L.directional_direction[i], L.directional_color[i])
-        for i in plan.directional
-    ]
-    for i in plan.point:
+    terms = (diffuse, specular)
+    for kind, light in _lights_seen_from(world, plan, settings, at, stats):
+        # Each entry of ``light`` is a hit, or for an area light a (sample, hit)
+        # pair of a block of hits: every sample seen from every hit of the block.
+        block = light.block
         with stats.timer("shade"):
-            samples.append(
-                lights.point(
-                    L.point_position[i],
-                    L.point_color[i],
-                    L.point_falloff[i],
-                    L.point_deaddistance[i],
-                    at.point,
-                )
-            )
-    for light in samples:
-        with stats.timer("shade"):
-            cos_nl = vecmath.dot(at.normal, light.to_light)
-            contributes = (cos_nl > 0) & shadeable
+            if block is None:
+                cos_nl = vecmath.dot(at.normal, light.to_light)
+                contributes = (cos_nl > 0) & shadeable
+            else:
+                n = light.samples
+                normal = at.normal[:, block][:, None, :]  # (3, 1, M)
+                cos_nl = vecmath.dot(normal, light.to_light.reshape(3, n, -1)).ravel()
+                contributes = (cos_nl > 0) & np.tile(shadeable[block], n)
             # The exhaustive plan (for measuring the plan) traces every shadow ray
             # but adds only what the rule above would have let through.
             lit = np.arange(len(cos_nl)) if plan.exhaustive else np.flatnonzero(contributes)
@@ -196,7 +195,7 @@ def _shade(
                 visible, passed = lit[through], passed[through]
             else:
                 visible, passed = lit[~aggregate.intersect_any(shadow)], None
-        stats.count("shadow", lit.size)
+        stats.count("shadow", lit.size, light=kind)
         if plan.exhaustive:
             keep = contributes[visible]
             visible = visible[keep]
@@ -204,13 +203,74 @@ def _shade(
         if not visible.size:
             continue
         with stats.timer("shade"):
+            if block is not None:
+                _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms)
+                continue
             intensity = _columns(light.intensity, visible)
             if passed is not None:
                 intensity = intensity * passed
-            _add_light(
-                m, mat, color, at, light, intensity, cos_nl, visible, plan, diffuse, specular
-            )
+            _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms)
     return ambient, diffuse, specular
+
+
+# An area light's (hit, sample) pairs are shaded in blocks of about this many, so
+# that the arrays of a block (and its shadow rays' traversal) stay a bounded size
+# whatever the tile and the number of samples.
+PAIR_BLOCK = 1 << 17
+
+
+def _lights_seen_from(world, plan, settings, at, stats):
+    """Each light of the plan as a :class:`~raytracer.lights.LightSample`, with its kind.
+
+    An area light of side 0, or sampled by one point, is exactly a point light at
+    its centre (docs/contract.md section 8) and costs what one costs. Other area
+    lights come in blocks of (hit, sample) pairs.
+    """
+    L = world.lights
+    for i in plan.directional:
+        yield "directional", lights.directional(L.directional_direction[i], L.directional_color[i])
+    for i in plan.point:
+        with stats.timer("shade"):
+            light = lights.point(
+                L.point_position[i],
+                L.point_color[i],
+                L.point_falloff[i],
+                L.point_deaddistance[i],
+                at.point,
+            )
+        yield "point", light
+    n = settings.light_samples
+    for i in plan.area:
+        position, u, v = L.area_position[i], L.area_u[i], L.area_v[i]
+        color, falloff, dead = L.area_color[i], L.area_falloff[i], L.area_deaddistance[i]
+        if n == 1 or not (u.any() or v.any()):
+            with stats.timer("shade"):
+                light = lights.point(position, color, falloff, dead, at.point)
+            yield "area", light
+            continue
+        step = max(1, PAIR_BLOCK // n)
+        for start in range(0, at.size, step):
+            block = slice(start, min(start + step, at.size))
+            points = at.point[:, block]
+            with stats.timer("shade"):
+                jitter = _area_jitter(settings.seed, i, points, n) if settings.jitter else None
+                light = lights.area(position, u, v, color, falloff, dead, points, n, jitter, block)
+            yield "area", light
+
+
+def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArray:
+    """Offsets ``(2, N, M)`` in ``[0, 1)`` of each (sample, point) pair's sample in its cell.
+
+    Drawn afresh for every shading point and reproducible from the seed: a
+    function of the point's coordinates (their bits), the light and the sample,
+    so the same however the image is cut into tiles or workers.
+    """
+    m = points.shape[1]
+    key = sampling.point_keys(points)  # (M,) uint64
+    counter = np.tile(key, samples) ^ np.repeat(np.arange(samples, dtype=np.uint64), m)
+    stream = 2 + 2 * light
+    offsets = [sampling.uniform(seed, stream + k, counter) for k in (0, 1)]
+    return np.stack(offsets).reshape(2, samples, m)
 
 
 def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> ShadowBatch:
@@ -222,11 +282,24 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
     narrow cone, which the BVH traverses as a few packets), leaving out the
     primitive the hit is on where the hit is on its outside (convex: the segment
     meets it at the hit alone; from inside, it crosses the primitive again on
-    its way out, and that crossing counts). Either way, hits within the point's
+    its way out, and that crossing counts). Area light: the same from each sample
+    point, entries being (hit, sample) pairs. Either way, hits within the point's
     error band are the surface it sits on, or another surface through the same
     point (the seams of the course's wall spheres), not occluders
     (docs/contract.md section 3).
     """
+    if light.block is not None:
+        hit = light.block.start + lit % (light.block.stop - light.block.start)
+        band, outward, prim = at.band[hit], at.outward[hit], at.prim[hit]
+        return ShadowBatch(
+            pick(light.position, lit),
+            -pick(light.to_light, lit),
+            pick(light.margin, lit),
+            pick(light.distance, lit) - 2 * band,
+            light_position=light.center,
+            light_radius=light.reach,
+            exclude=np.where(outward > 0, prim, NO_HIT),
+        )
     band = pick(at.band, lit)
     if light.position is None:
         to_light = _columns(light.to_light, lit)
@@ -247,8 +320,9 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
     )
 
 
-def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, diffuse, specular):
+def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms) -> None:
     """Add one light's Lambertian and specular terms, of ``intensity``, at the visible hits."""
+    diffuse, specular = terms
     idx = pick(mat, visible)
     c = pick(color, visible)
     if plan.diffuse:
@@ -266,6 +340,38 @@ def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, diffu
             intensity=intensity,
         )
         _add(specular, visible, term)
+
+
+def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms) -> None:
+    """Add an area light's terms, summed over its samples, at a block of hits.
+
+    The terms are worked out for every (sample, hit) pair of the block as
+    ``(3, N, M)`` arrays, with the hit's material and geometry broadcast along
+    the samples and the intensity zero for pairs in shadow, then summed over
+    the samples: no gathers and no scatter-adds per pair.
+    """
+    diffuse, specular = terms
+    block, n = light.block, light.samples
+    weight = np.zeros(cos_nl.shape, dtype=light.distance.dtype)
+    weight[visible] = 1.0 if passed is None else passed
+    intensity = (light.intensity * weight).reshape(3, n, -1)
+    idx = mat[block]
+    c = color[:, block][:, None, :]
+    if plan.diffuse:
+        term = shading.lambert(c, cos_nl.reshape(n, -1), ml=m.ml[idx], intensity=intensity)
+        diffuse[:, block] += term.sum(axis=1)
+    if plan.specular:
+        term = shading.specular(
+            c,
+            at.normal[:, block][:, None, :],
+            light.to_light.reshape(3, n, -1),
+            at.view[:, block][:, None, :],
+            ms=m.ms[idx],
+            msm=m.msm[idx],
+            msp=m.msp[idx],
+            intensity=intensity,
+        )
+        specular[:, block] += term.sum(axis=1)
 
 
 def _add(v: NDArray, idx: NDArray, values: NDArray) -> None:

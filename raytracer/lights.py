@@ -15,6 +15,7 @@ not a fixed epsilon, is what keeps them from hitting the surface they leave.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,10 +47,23 @@ class LightSample:
         The light's intensity at each point.
     distance : (N,) float or float
         Distance from each point to the light (``inf`` for a directional light).
-    position : (3, 1) float or None
-        Where a point light is (None for a directional light).
+    position : (3, 1) or (3, N) float or None
+        Where a point light is, or each sample point of an area light (None for
+        a directional light).
     margin : (N,) float or float
         How far from a point light its shadow rays start (0 for directional).
+    block : slice or None
+        For an area light, the shading points (a range of a batch's hits, M of
+        them) whose (point, sample) pairs the N = samples M entries are, sample by
+        sample: entry ``s M + m`` is sample s seen from point m of the block.
+        None where the N entries are the N shading points themselves.
+    samples : int
+        For an area light, its number of samples.
+    center : (3, 1) float or None
+        For an area light, the centre of its square, and ``reach``, the radius of
+        a sphere round the centre that holds every sample point (light buffers
+        built there serve every sample).
+    reach : float
     """
 
     to_light: NDArray
@@ -57,6 +71,21 @@ class LightSample:
     distance: NDArray | float
     position: NDArray | None = None
     margin: NDArray | float = 0.0
+    block: slice | None = None
+    samples: int = 1
+    center: NDArray | None = None
+    reach: float = 0.0
+
+
+def _attenuation(base: NDArray, falloff: float) -> NDArray:
+    """``base^-falloff``, capped at ``MAX_ATTENUATION`` (``base`` is dist + deaddistance)."""
+    if falloff > 0:
+        # (dist + dd)^-falloff <= MAX_ATTENUATION  <=>  dist + dd >= MAX^(-1/falloff)
+        base = np.maximum(base, MAX_ATTENUATION ** (-1.0 / falloff))
+        return np.power(base, -falloff)
+    # A negative falloff grows with distance: cap it the same way.
+    with np.errstate(over="ignore"):
+        return np.minimum(np.power(base, -falloff), MAX_ATTENUATION)
 
 
 def directional(direction: NDArray, color: NDArray) -> LightSample:
@@ -108,19 +137,98 @@ def point(
     if falloff == 0:
         intensity = np.broadcast_to(color, points.shape)
     else:
-        # (dist + dd)^-falloff <= MAX_ATTENUATION  <=>  dist + dd >= MAX^(-1/falloff)
-        base = dist + deaddistance
-        if falloff > 0:
-            base = np.maximum(base, MAX_ATTENUATION ** (-1.0 / falloff))
-            attenuation = np.power(base, -falloff)
-        else:
-            # A negative falloff grows with distance: cap it the same way.
-            with np.errstate(over="ignore"):
-                attenuation = np.minimum(np.power(base, -falloff), MAX_ATTENUATION)
-        intensity = color * attenuation
+        intensity = color * _attenuation(dist + deaddistance, falloff)
     u = float(np.finfo(dtype).eps) / 2
     scale = np.abs(light).max() + np.abs(points).max(axis=0) + dist
     margin = SHADOW_MARGIN_ULPS * u * scale
     return LightSample(
         to_light=to_light, intensity=intensity, distance=dist, position=light, margin=margin
+    )
+
+
+def area_offsets(samples: int) -> NDArray:
+    """The regular grid of an area light's sample points, in units of its side.
+
+    Returns
+    -------
+    (2, N) float
+        ``((a + 0.5) / g - 0.5, (b + 0.5) / g - 0.5)`` for ``g = sqrt(N)``,
+        ``0 <= a, b < g``: the cell centres, ``a`` along the square's first edge.
+
+    Examples
+    --------
+    >>> area_offsets(4).tolist()
+    [[-0.25, -0.25, 0.25, 0.25], [-0.25, 0.25, -0.25, 0.25]]
+    """
+    g = math.isqrt(samples)
+    a, b = np.divmod(np.arange(g * g), g)
+    return np.stack([(a + 0.5) / g - 0.5, (b + 0.5) / g - 0.5])
+
+
+def area(
+    position: NDArray,
+    u: NDArray,
+    v: NDArray,
+    color: NDArray,
+    falloff: float,
+    deaddistance: float,
+    points: NDArray,
+    samples: int,
+    jitter: NDArray | None = None,
+    block: slice | None = None,
+) -> LightSample:
+    """An area light seen from ``points (3, M)``: one entry per (point, sample) pair.
+
+    Parameters
+    ----------
+    position, u, v : (3,) float
+        The square's centre and its two edges (docs/contract.md section 8).
+    color : (3,) float
+        The whole light's colour; each of the N samples carries ``color / N``.
+    falloff, deaddistance : float
+        As a point light's, measured from each sample point.
+    points : (3, M) float
+        The shading points.
+    samples : int
+        N, a perfect square.
+    jitter : (2, N, M) float in [0, 1) or None
+        Where each pair's sample lies inside its grid cell (None: at its centre).
+    block : slice or None
+        Which hits of the batch ``points`` are (kept in the result).
+
+    Returns
+    -------
+    LightSample
+        Over the ``P = N M`` pairs, sample-major (entry ``s M + m`` is sample s
+        seen from point m), with ``position`` each pair's sample point.
+    """
+    dtype = points.dtype
+    m, n = points.shape[1], samples
+    grid = area_offsets(n).astype(dtype)[:, :, None]  # (2, N, 1)
+    if jitter is not None:
+        grid = grid + ((jitter - 0.5) / math.isqrt(n)).astype(dtype)  # (2, N, M)
+    center = np.asarray(position, dtype=dtype)[:, None, None]
+    u = np.asarray(u, dtype=dtype)[:, None, None]
+    v = np.asarray(v, dtype=dtype)[:, None, None]
+    sample = center + grid[0] * u + grid[1] * v  # (3, N, 1), or (3, N, M) jittered
+    to_light, dist = vecmath.safe_normalize((sample - points[:, None, :]).reshape(3, -1))
+    share = np.asarray(color, dtype=dtype)[:, None] / n
+    if falloff == 0:
+        intensity = np.broadcast_to(share, to_light.shape)
+    else:
+        intensity = share * _attenuation(dist + deaddistance, falloff)
+    sample = np.broadcast_to(sample, (3, n, m)).reshape(3, -1)
+    eps = float(np.finfo(dtype).eps) / 2
+    scale = np.abs(sample).max(axis=0) + np.tile(np.abs(points).max(axis=0), n) + dist
+    reach = 0.5 * float(np.linalg.norm(u) + np.linalg.norm(v))
+    return LightSample(
+        to_light=to_light,
+        intensity=intensity,
+        distance=dist,
+        position=sample,
+        margin=SHADOW_MARGIN_ULPS * eps * scale,
+        block=slice(0, m) if block is None else block,
+        samples=n,
+        center=center[:, :, 0],
+        reach=reach,
     )

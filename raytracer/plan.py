@@ -7,8 +7,9 @@ exactly zero, so skipping never changes the image:
 * ``ambient``: some material has ``ma > 0`` and the ambient light is not black;
 * ``diffuse`` / ``specular``: some material has ``ml > 0`` / ``ms > 0`` and there
   is a directional or point light that is not black;
-* ``directional`` / ``point`` light passes (with their shadow rays): lights of
-  that kind that are not black exist, and some material has ``ml > 0`` or ``ms > 0``;
+* ``directional`` / ``point`` / ``area`` light passes (with their shadow rays):
+  lights of that kind that are not black exist, and some material has ``ml > 0``
+  or ``ms > 0``;
 * ``transmission``: a pass of transmitted rays, where some material has
   ``mt > 0`` (and the settings do not turn transmission off);
 * ``transparent_shadows``: shadow rays measure what transparent surfaces let
@@ -45,7 +46,7 @@ class Plan:
     ----------
     ambient, diffuse, specular : bool
         Whether the term is computed at all (see the module docstring).
-    directional, point : tuple of int
+    directional, point, area : tuple of int
         The lights of each kind that get a pass (black lights are dropped).
     depth : int
         Bounce limit in effect (0: no bounce pass).
@@ -60,6 +61,7 @@ class Plan:
     directional: tuple[int, ...]
     point: tuple[int, ...]
     depth: int
+    area: tuple[int, ...] = ()
     transmission: bool = False
     transparent_shadows: bool = False
     exhaustive: bool = False
@@ -72,7 +74,7 @@ class Plan:
             value = getattr(self, f.name)
             if f.name in ("depth", "exhaustive"):
                 continue
-            if f.name in ("directional", "point"):
+            if f.name in ("directional", "point", "area"):
                 if value:
                     names.append(f"{f.name}_lights")
                     names.append(f"{f.name}_shadows")
@@ -83,7 +85,9 @@ class Plan:
         return names
 
     def __str__(self) -> str:
-        lights = f"{len(self.directional)} directional, {len(self.point)} point"
+        lights = (
+            f"{len(self.directional)} directional, {len(self.point)} point, {len(self.area)} area"
+        )
         return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
 
 
@@ -121,6 +125,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         int(i) for i in np.flatnonzero(np.any(lights.directional_color != 0, axis=1))
     )
     point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
+    area = tuple(int(i) for i in np.flatnonzero(np.any(lights.area_color != 0, axis=1)))
     transparent = settings.transmission and has_geometry and some(m.mt)
     if settings.exhaustive:
         return Plan(
@@ -129,15 +134,17 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
             specular=True,
             directional=tuple(range(len(lights.directional_color))),
             point=tuple(range(len(lights.point_color))),
+            area=tuple(range(len(lights.area_color))),
             depth=depth,
             transmission=settings.transmission and depth > 0,
             transparent_shadows=transparent,
             exhaustive=True,
         )
-    diffuse = some(m.ml) and bool(directional or point)
-    specular = some(m.ms) and bool(directional or point)
+    diffuse = some(m.ml) and bool(directional or point or area)
+    specular = some(m.ms) and bool(directional or point or area)
     lit = has_geometry and (diffuse or specular)
     point = point if lit else ()
+    area = area if lit else ()
     transmission = transparent and depth > 0
     bounce = has_geometry and depth > 0 and (some(m.mr) or transmission)
     return Plan(
@@ -146,6 +153,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         specular=has_geometry and specular,
         directional=directional if lit else (),
         point=point,
+        area=area,
         depth=depth if bounce else 0,
         transmission=transmission,
         transparent_shadows=transparent and lit,

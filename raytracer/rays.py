@@ -173,7 +173,10 @@ class ShadowBatch(Rays):
     Attributes
     ----------
     light_position : (3, 1) float or None
-        For a point light's rays, which start at the light (the shared origin).
+        For a point light's rays, which start at the light (the shared origin);
+        for an area light's, which start at its sample points, the centre of its
+        square, with ``light_radius`` the radius round it that holds them all.
+    light_radius : float
     light_direction : (3,) float or None
         For a directional light's rays: the one direction they all run along.
     exclude : (N,) intp or None
@@ -184,6 +187,7 @@ class ShadowBatch(Rays):
     light_position: NDArray | None = None
     light_direction: NDArray | None = None
     exclude: NDArray | None = None
+    light_radius: float = 0.0
 
     def take(self, keep: NDArray) -> ShadowBatch:
         """The rays at increasing indices ``keep``; the light stays the same."""

@@ -54,3 +54,23 @@ def uniform(seed: int, stream: int, index: NDArray) -> NDArray:
     x = _splitmix64(x ^ key[1])
     # The top 53 bits as a double in [0, 1).
     return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53
+
+
+def point_keys(points: NDArray) -> NDArray:
+    """A 64-bit key per point from the bits of its coordinates, ``(3, M) -> (M,)`` uint64.
+
+    Counters for random numbers that belong to a place (a shading point) rather
+    than to a position in a batch: the same point gives the same key in every
+    tile and worker.
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
+    >>> k = point_keys(p)
+    >>> bool(k[0] != k[1]), bool(np.all(point_keys(p.copy()) == k))
+    (True, True)
+    """
+    bits = np.ascontiguousarray(points, dtype=np.float64).view(np.uint64)
+    key = _splitmix64(bits[0])
+    key = _splitmix64(key ^ bits[1])
+    return _splitmix64(key ^ bits[2])

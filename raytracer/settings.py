@@ -31,6 +31,9 @@ class RenderSettings:
         pixel (``k = sqrt(spp)``, :attr:`samples_per_edge`).
     depth : int
         Most bounces a camera ray may take (0: none).
+    light_samples : int
+        Points each area light is sampled by, N: a perfect square, a sqrt(N) x
+        sqrt(N) grid on its square (docs/contract.md section 8).
     dtype : numpy.dtype
         Precision of the geometry and the rays: float64 or float32.
     jitter : bool
@@ -70,6 +73,7 @@ class RenderSettings:
     size: tuple[int, int] = (512, 512)
     spp: int = 4
     depth: int = 3
+    light_samples: int = 16
     dtype: np.dtype = _FLOAT64
     jitter: bool = False
     seed: int = 0
@@ -92,6 +96,12 @@ class RenderSettings:
         k = math.isqrt(max(spp, 0))
         if spp < 1 or k * k != spp:
             raise ValueError(f"spp must be a perfect square (1, 4, 9, 16, ...), got {self.spp}")
+        n = int(self.light_samples)
+        if n < 1 or math.isqrt(n) ** 2 != n:
+            raise ValueError(
+                "light_samples must be a perfect square (1, 4, 9, 16, ...), "
+                f"got {self.light_samples}"
+            )
         if int(self.depth) < 0:
             raise ValueError(f"depth must not be negative, got {self.depth}")
         dtype = np.dtype(self.dtype)
@@ -105,6 +115,7 @@ class RenderSettings:
             "size": (width, height),
             "spp": spp,
             "depth": int(self.depth),
+            "light_samples": n,
             "dtype": dtype,
             "jitter": bool(self.jitter),
             "transmission": bool(self.transmission),

@@ -20,10 +20,14 @@ class Stats:
 
     rays: Counter = field(default_factory=Counter)
     seconds: Counter = field(default_factory=Counter)
+    # Shadow rays again, by the kind of light they serve (directional, point, area).
+    shadow_by_light: Counter = field(default_factory=Counter)
 
-    def count(self, kind: str, n: int) -> None:
-        """Add ``n`` rays of ``kind`` (one of :data:`RAY_KINDS`)."""
+    def count(self, kind: str, n: int, *, light: str | None = None) -> None:
+        """Add ``n`` rays of ``kind`` (one of :data:`RAY_KINDS`); shadow rays name their light."""
         self.rays[kind] += int(n)
+        if light is not None:
+            self.shadow_by_light[light] += int(n)
 
     @contextmanager
     def timer(self, name: str):
@@ -38,6 +42,7 @@ class Stats:
         """Add another tile's counts and times to these."""
         self.rays.update(other.rays)
         self.seconds.update(other.seconds)
+        self.shadow_by_light.update(other.shadow_by_light)
 
     @property
     def total_rays(self) -> int:
@@ -52,6 +57,9 @@ class Stats:
             "seconds": {k: round(v, 6) for k, v in sorted(self.seconds.items())},
         }
         out["rays"]["total"] = self.total_rays
+        out["shadow_rays_by_light"] = {
+            k: int(self.shadow_by_light.get(k, 0)) for k in ("directional", "point", "area")
+        }
         if wall is not None:
             out["seconds"]["total"] = round(wall, 6)
         out.update(extra)

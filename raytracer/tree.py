@@ -107,17 +107,7 @@ class Tree:
                 all_prims = np.concatenate([all_prims, more_prims])
         else:
             all_rays, all_prims = self.traverse(rays, np.arange(rays.size))
-        if rays.exclude is not None:
-            wanted = self.shape.ids[all_prims] != rays.exclude[all_rays]
-            all_rays, all_prims = all_rays[wanted], all_prims[wanted]
-        blocked = np.zeros(rays.size, dtype=bool)
-        for tests in chunks(len(all_rays), 1, self.shape):
-            ray, prim = all_rays[tests], all_prims[tests]
-            t = self.shape.intersect_pairs(
-                prim, rays.origins_of(ray), columns(rays.direction, ray), t_min[ray], t_max[ray]
-            )
-            blocked[ray[np.isfinite(t)]] = True
-        return blocked
+        return pairs_blocked(self.shape, rays, all_rays, all_prims)
 
     def buffer_for(self, rays: ShadowBatch) -> LightBuffer | ParallelBuffer | None:
         """The light buffer for the light a batch of shadow rays serves (cached), if any.
@@ -125,25 +115,7 @@ class Tree:
         Only where it pays (:mod:`raytracer.lightbuffer`) is there one; None for
         rays of no particular light.
         """
-        if rays.light_position is not None and rays.shared_origin:
-            key = (True, rays.light_position.tobytes())
-        elif rays.light_direction is not None and not rays.shared_origin:
-            # A parallel buffer finds cells from each ray's own origin.
-            key = (False, rays.light_direction.tobytes())
-        else:
-            return None
-        if key in self.buffers:
-            self.buffers.move_to_end(key)
-            return self.buffers[key]
-        spheres = self.shape.bounding_spheres()
-        if key[0]:
-            buffer = LightBuffer.build(rays.light_position[:, 0], *spheres)
-        else:
-            buffer = ParallelBuffer.build(rays.light_direction, *spheres)
-        self.buffers[key] = buffer
-        if len(self.buffers) > MAX_BUFFERS:
-            self.buffers.popitem(last=False)
-        return buffer
+        return cached_buffer(self.buffers, self.shape, rays, MAX_BUFFERS)
 
     def traverse(self, rays: ShadowBatch, which: NDArray) -> tuple[NDArray, NDArray]:
         """The (ray, primitive) tests that rays ``which`` of a batch need in the tree.
@@ -167,3 +139,49 @@ def expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArra
     prims = bvh.leaf_prims[leaf]  # (P, W), padded with -1
     real = prims >= 0
     return np.broadcast_to(ray[:, None], prims.shape)[real], prims[real]
+
+
+def pairs_blocked(shape: Shape, rays: ShadowBatch, ray: NDArray, prim: NDArray) -> NDArray:
+    """``(N,) bool``: which rays of a batch some of their (ray, primitive) tests block."""
+    if rays.exclude is not None:
+        wanted = shape.ids[prim] != rays.exclude[ray]
+        ray, prim = ray[wanted], prim[wanted]
+    t_min, t_max = rays.segments()
+    blocked = np.zeros(rays.size, dtype=bool)
+    for tests in chunks(len(ray), 1, shape):
+        r, p = ray[tests], prim[tests]
+        t = shape.intersect_pairs(
+            p, rays.origins_of(r), columns(rays.direction, r), t_min[r], t_max[r]
+        )
+        blocked[r[np.isfinite(t)]] = True
+    return blocked
+
+
+def cached_buffer(cache: OrderedDict, shape: Shape, rays: ShadowBatch, most: int):
+    """The light buffer of ``shape`` for a batch's light, from ``cache`` (at most ``most``).
+
+    Point lights' rays share their origin, the light; an area light's rays start
+    anywhere within ``light_radius`` of its centre, and a buffer at the centre
+    whose spheres are grown by that radius lists, in the cell of a direction,
+    whatever a ray along it from any of those points can meet. A directional
+    light's parallel buffer finds cells from each ray's own origin.
+    """
+    if rays.light_position is not None and (rays.shared_origin or rays.light_radius > 0):
+        key = (True, rays.light_position.tobytes(), rays.light_radius)
+    elif rays.light_direction is not None and not rays.shared_origin:
+        key = (False, rays.light_direction.tobytes())
+    else:
+        return None
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    center, radius = shape.bounding_spheres()
+    spheres = (center, radius + rays.light_radius if rays.light_radius else radius)
+    if key[0]:
+        buffer = LightBuffer.build(rays.light_position[:, 0], *spheres)
+    else:
+        buffer = ParallelBuffer.build(rays.light_direction, *spheres)
+    cache[key] = buffer
+    if len(cache) > most:
+        cache.popitem(last=False)
+    return buffer

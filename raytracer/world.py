@@ -72,6 +72,14 @@ class LightSet:
     point_color : (P, 3) float
     point_falloff : (P,) float
     point_deaddistance : (P,) float
+    area_position : (A,) float
+        The centre of each area light's square.
+    area_u, area_v : (A, 3) float
+        The square's edges: the instance matrix applied to ``(s, 0, 0)`` and
+        ``(0, 0, s)``, s the side (docs/contract.md section 8). Zero for a side 0.
+    area_color : (A, 3) float
+    area_falloff : (A,) float
+    area_deaddistance : (A,) float
     """
 
     ambient: NDArray
@@ -81,6 +89,12 @@ class LightSet:
     point_color: NDArray
     point_falloff: NDArray
     point_deaddistance: NDArray
+    area_position: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_u: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_v: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_color: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_falloff: NDArray = field(default_factory=lambda: np.zeros(0))
+    area_deaddistance: NDArray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -170,6 +184,9 @@ class World:
         parts.extend(s.extent() for s in self.shapes)
         if len(self.lights.point_position):
             parts.append(np.abs(self.lights.point_position).max())
+        if len(self.lights.area_position):
+            reach = np.abs(self.lights.area_u) + np.abs(self.lights.area_v)
+            parts.append((np.abs(self.lights.area_position) + reach).max())
         return float(max(parts))
 
     def smallest_feature(self) -> float:
@@ -192,6 +209,7 @@ class _Collector:
     ambient: NDArray = field(default_factory=lambda: np.zeros(3))
     directional: list = field(default_factory=list)
     point: list = field(default_factory=list)
+    area: list = field(default_factory=list)
     camera: CameraRig | None = None
     warned: set = field(default_factory=set)
 
@@ -346,12 +364,17 @@ def _add_light(out: _Collector, light: model.Light, inst: model.Instance, m: NDA
         out.directional.append((direction / length, color))
     elif light.kind == model.LightKind.POINT:
         out.point.append((m[:3, 3].copy(), color, light.falloff, light.deaddistance))
+    elif light.kind == model.LightKind.AREA:
+        # The square of side s in the light's own x-z plane, placed by M.
+        u = m[:3, :3] @ np.array([light.size, 0.0, 0.0])
+        v = m[:3, :3] @ np.array([0.0, 0.0, light.size])
+        out.area.append((m[:3, 3].copy(), u, v, color, light.falloff, light.deaddistance))
     else:
         if light.name not in out.warned:
             out.warned.add(light.name)
             warnings.warn(
-                f"{light.where}: light '{light.name}' is of type 3 (a spot or area light), "
-                "which the course never defined; it is ignored",
+                f"{light.where}: light '{light.name}' is a spot light (the Berkeley dialect's "
+                "type 2), which is not rendered yet; it is ignored",
                 SceneWarning,
                 stacklevel=4,
             )
@@ -401,6 +424,12 @@ def _light_set(out: _Collector) -> LightSet:
         point_color=np.array([x[1] for x in p]).reshape(-1, 3),
         point_falloff=np.array([x[2] for x in p], dtype=np.float64),
         point_deaddistance=np.array([x[3] for x in p], dtype=np.float64),
+        area_position=np.array([x[0] for x in out.area]).reshape(-1, 3),
+        area_u=np.array([x[1] for x in out.area]).reshape(-1, 3),
+        area_v=np.array([x[2] for x in out.area]).reshape(-1, 3),
+        area_color=np.array([x[3] for x in out.area]).reshape(-1, 3),
+        area_falloff=np.array([x[4] for x in out.area], dtype=np.float64),
+        area_deaddistance=np.array([x[5] for x in out.area], dtype=np.float64),
     )
 
 

@@ -252,7 +252,7 @@ def test_bvh_equals_brute_force_with_a_shared_origin(count, seed):
     batch = ShadowBatch(eye, d, 0.0, t_max, light_position=eye, exclude=exclude)
     blocked = aggregate.intersect_any(batch)
     # (the first tree sees every ray; a later one only those still unblocked)
-    assert list(trees[0].buffers) == [(True, eye.tobytes())]
+    assert list(trees[0].buffers) == [(True, eye.tobytes(), 0.0)]
     assert np.array_equal(blocked, want)
 
 

@@ -120,7 +120,7 @@ def assert_point_light_shadows_match(world, rng, n):
     assert got[hits.t < t_max].all()
     # Every tree looked up this light's buffer (the first tree sees every ray).
     trees = trees_of(accelerated)
-    key = (True, light.tobytes())
+    key = (True, light.tobytes(), 0.0)
     assert trees and list(trees[0].buffers) == [key]
     return [part.buffers[key] for part in trees if key in part.buffers]
 
@@ -188,12 +188,12 @@ def test_a_light_inside_a_helix_of_spheres_gets_a_buffer(monkeypatch):
     batch = ShadowBatch(light, d, 0.0, t_max, light_position=light)
     got = accelerated.intersect_any(batch)
     assert np.array_equal(got, brute.intersect_any(batch)) and got.any()
-    buffer = part.buffers[(True, light.tobytes())]
+    buffer = part.buffers[(True, light.tobytes(), 0.0)]
     assert isinstance(buffer, LightBuffer) and buffer.position.tolist() == light[:, 0].tolist()
     assert looked_up == [4000]  # every ray looked up its cell
     # The same light again: the cached buffer, not a new one.
     accelerated.intersect_any(batch)
-    assert len(part.buffers) == 1 and part.buffers[(True, light.tobytes())] is buffer
+    assert len(part.buffers) == 1 and part.buffers[(True, light.tobytes(), 0.0)] is buffer
     # The same rays of no particular light: no buffer, the tree alone; same answer.
     assert np.array_equal(accelerated.intersect_any(ShadowBatch(light, d, 0.0, t_max)), got)
     assert looked_up == [4000, 4000]
@@ -267,9 +267,9 @@ def test_tree_keeps_one_buffer_per_light_and_none_without_a_light(monkeypatch):
         ShadowBatch(np.hstack([o, o]), np.repeat(w[:, None], 2, 1), light_direction=w)
     )
     assert isinstance(point, LightBuffer) and isinstance(along, ParallelBuffer)
-    assert list(part.buffers) == [(True, w.tobytes()), (False, w.tobytes())]
+    assert list(part.buffers) == [(True, w.tobytes(), 0.0), (False, w.tobytes())]
     part.buffer_for(ShadowBatch(o, d, light_position=o))  # a third light: the first goes
-    assert list(part.buffers) == [(False, w.tobytes()), (True, o.tobytes())]
+    assert list(part.buffers) == [(False, w.tobytes()), (True, o.tobytes(), 0.0)]
 
 
 # --------------------------------------------------------------------------------------

@@ -161,7 +161,6 @@ COURSE_WARNINGS = {
     "scene3.scd": "instance 'dir1' of undefined 'dir'",
     "scene4.scd": "instance 'dir1' of undefined 'dir'",
     "scene5.scd": "instance 'dir1' of undefined 'dir'",
-    "area_0.15.scd": "type 3",
 }
 
 

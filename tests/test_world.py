@@ -135,17 +135,35 @@ def test_course_scene1_directional_light_uses_a_singular_xform(course_scene):
     assert w.lights.ambient.tolist() == [0.5, 0.2, 0.2]
 
 
-def test_type_3_lights_are_ignored_with_one_warning_per_light():
-    text = HEAD + "(Light sp (type 3) (color 1 1 1))\n(G g (I c1 c) (I a sp) (I b sp))\n(Render g)"
+def test_berkeley_spot_lights_are_ignored_with_one_warning_per_light():
+    text = (
+        "(Material m (kd 1))\n(Sphere s (material m))\n(Camera c)\n"
+        "(Light sp (type 2) (color 1 1 1))\n(G g (I c1 c) (I a sp) (I b sp))\n(Render g)"
+    )
     scene = parse_scene(text, path="t.scd")
     with pytest.warns(SceneWarning) as record:
         w = flatten(scene)
     assert [str(r.message) for r in record] == [
-        "t.scd:4:1: light 'sp' is of type 3 (a spot or area light), which the course never "
-        "defined; it is ignored"
+        "t.scd:4:1: light 'sp' is a spot light (the Berkeley dialect's type 2), which is not "
+        "rendered yet; it is ignored"
     ]
-    assert len(w.lights.point_position) == len(w.lights.directional_direction) == 0
-    assert w.lights.ambient.tolist() == [0, 0, 0]
+    assert len(w.lights.point_position) == len(w.lights.area_position) == 0
+
+
+def test_type_3_lights_are_area_lights_placed_by_their_instance():
+    text = HEAD + (
+        "(Light a (type 3) (color 1 1 1) (size 2))\n(Light b (type 3) (offset .25))\n"
+        "(Light c3 (type 3))\n"
+        "(G g (I c1 c) (I x a (S 1 1 3) (R 90 1 0 0) (T 0 5 0)) (I y b) (I z c3))\n(Render g)"
+    )
+    w = flatten(parse_scene(text, path="t.scd"))
+    lights = w.lights
+    assert lights.area_position.tolist()[0] == [0.0, 5.0, 0.0]
+    np.testing.assert_allclose(lights.area_u[0], [2, 0, 0], atol=1e-12)
+    # (0, 0, s) scaled by 3 along z, then turned 90 degrees about x: onto -y.
+    np.testing.assert_allclose(lights.area_v[0], [0, -6, 0], atol=1e-12)
+    np.testing.assert_allclose(np.abs(lights.area_u[1:, 0]), [0.5, 0.3])  # offset h: side 2h
+    assert len(lights.point_position) == 0
 
 
 # --------------------------------------------------------------------------------------

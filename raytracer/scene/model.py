@@ -28,7 +28,8 @@ class LightKind(enum.IntEnum):
     AMBIENT = 0
     DIRECTIONAL = 1
     POINT = 2
-    SPOT = 3  # read, but the course never implemented it; see the parser
+    AREA = 3  # a square panel sampled by points (docs/contract.md section 8)
+    SPOT = 4  # the Berkeley dialect's type 2: read, warned about, not rendered yet
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,7 +75,11 @@ class Mesh:
 
 @dataclass(frozen=True, slots=True)
 class Light:
-    """A light, before placement; ``kind`` is in this project's numbering."""
+    """A light, before placement; ``kind`` is in this project's numbering.
+
+    ``size`` is the side of an area light's square (0.3 unless the file gave
+    ``(size s)``, ``(side s)`` or ``(offset h)``, s = 2h); other kinds ignore it.
+    """
 
     name: str
     kind: LightKind
@@ -82,6 +87,7 @@ class Light:
     falloff: float
     deaddistance: float
     where: Location
+    size: float = 0.3
 
 
 @dataclass(frozen=True, slots=True)

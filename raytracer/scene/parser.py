@@ -90,7 +90,7 @@ _LIGHT_KINDS = {
         0: LightKind.AMBIENT,
         1: LightKind.DIRECTIONAL,
         2: LightKind.POINT,
-        3: LightKind.SPOT,
+        3: LightKind.AREA,
     },
     "berkeley": {
         0: LightKind.DIRECTIONAL,
@@ -252,7 +252,19 @@ _RGB = Arity("r g b", 3, 3)
 MATERIAL = {"material": Arity("m", 1, 1, name=True)}
 
 _MATERIAL_KEYS = {"color": _RGB, **{key: _ONE for key in sorted(_STANFORD)}}
-_LIGHT_KEYS = {"type": Arity("k", 1, 1), "color": _RGB, "falloff": _ONE, "deaddistance": _ONE}
+_LIGHT_KEYS = {
+    "type": Arity("k", 1, 1),
+    "color": _RGB,
+    "falloff": _ONE,
+    "deaddistance": _ONE,
+    # An area light's side, as the course file and two students' wrote it: (size s),
+    # (side s), or (offset h) for a lattice of lamps h apart, s = 2h.
+    "size": Arity("s", 1, 1),
+    "side": Arity("s", 1, 1),
+    "offset": Arity("h", 1, 1),
+}
+# The side of an area light that gives none (a student's default offset of 0.15).
+DEFAULT_AREA_SIZE = 0.3
 _CAMERA_KEYS = dict.fromkeys(("perspective", "l", "r", "b", "t", "n", "f"), _ONE)
 _TRANSFORM_KEYS = {
     "T": Arity("x y z", 2, 3),
@@ -484,8 +496,8 @@ class CommandReader:
                     f"unknown light type {number:g} (expected 0, 1, 2 or 3)",
                     _where(subs["type"].tokens[0]),
                 )
-            # SPOT (Stanford 3, Berkeley 2) is kept as read: the course never
-            # implemented it, and what it contributes is the renderer's decision.
+            # SPOT (the Berkeley dialect's 2) is kept as read: what it contributes
+            # is the renderer's decision.
             kind = _LIGHT_KINDS[self.dialect][int(number)]
         color = subs["color"].values if "color" in subs else (0.0, 0.0, 0.0)
         deaddistance = 0.1
@@ -502,7 +514,24 @@ class CommandReader:
             falloff=float(subs["falloff"].values[0]) if "falloff" in subs else 0.0,
             deaddistance=deaddistance,
             where=node.open,
+            size=self.area_size(subs, name),
         )
+
+    def area_size(self, subs: dict[str, Sub], name: str) -> float:
+        """The side of an area light from ``(size s)``, ``(side s)`` or ``(offset h)``."""
+        given = [(key, subs[key]) for key in ("size", "side", "offset") if key in subs]
+        if not given:
+            return DEFAULT_AREA_SIZE
+        if len(given) > 1:
+            keys = " and ".join(f"({key} ...)" for key, _ in given)
+            self.warn(
+                f"light {name!r} gives {keys}; ({given[0][0]} ...) is used", given[1][1].node.open
+            )
+        key, sub = given[0]
+        value = float(sub.values[0])
+        if value < 0:
+            raise SceneError(f"({key} ...) must not be negative", sub.where)
+        return 2.0 * value if key == "offset" else value
 
     def read_camera(self, node: _List, name: str) -> Camera:
         subs = self.subcommands(node.items[2:], "Camera", _CAMERA_KEYS)

@@ -245,7 +245,7 @@ def test_berkeley_messages_use_the_keyword_as_written():
         (0, LightKind.AMBIENT),
         (1, LightKind.DIRECTIONAL),
         (2, LightKind.POINT),
-        (3, LightKind.SPOT),
+        (3, LightKind.AREA),
     ],
 )
 def test_stanford_light_types(k, kind):
@@ -1169,3 +1169,26 @@ def test_course_ellipsoids_values():
     ]
     assert scene.render == "scene"
     assert len(d["scene"].instances) == 9
+
+
+@pytest.mark.parametrize(
+    ("keys", "side"),
+    [("", 0.3), ("(size 2)", 2.0), ("(side 1.5)", 1.5), ("(offset .25)", 0.5), ("(size 0)", 0.0)],
+)
+def test_area_light_sides(keys, side):
+    scene = parse(f"(Material m (ma 1))\n(Light l (type 3) {keys})")
+    assert scene.definitions["l"].kind is LightKind.AREA
+    assert scene.definitions["l"].size == side
+
+
+def test_an_area_light_side_must_not_be_negative():
+    with pytest.raises(SceneError, match=r"\(offset \.\.\.\) must not be negative"):
+        parse("(Material m (ma 1))\n(Light l (type 3) (offset -1))")
+
+
+def test_two_ways_of_giving_the_side_warn_and_size_wins():
+    scene = warned(
+        "(Material m (ma 1))\n(Light l (type 3) (offset 2) (size 1))",
+        r"light 'l' gives \(size \.\.\.\) and \(offset \.\.\.\); \(size \.\.\.\) is used",
+    )
+    assert scene.definitions["l"].size == 1.0
