@@ -180,26 +180,30 @@ class Walls:
         """Which rays' segments meet a wall sphere (other than their ``exclude`` id).
 
         Only the (ray, wall) pairs whose segment reaches the wall's tangent plane
-        are tested.
+        are tested: the bounds are worked out chunk by chunk, and the few pairs
+        they leave are then tested together (one kernel call for them all, not
+        one per chunk and wall, which for small sets costs more in NumPy's
+        per-call overhead than in arithmetic).
         """
         walls = self.walls
         t_min, t_max = rays.segments()
-        blocked = np.zeros(rays.size, dtype=bool)
+        wall_of, ray_of = [], []
         for part in chunks(rays.size, len(walls.ids), walls):
             o, d = rays.origins_of(part), rays.direction[:, part]
             may = self.planes.entry(o, d) < t_max[part]
             if rays.exclude is not None:
                 may &= walls.ids[:, None] != rays.exclude[part]
-            for wall in np.flatnonzero(may.any(axis=1)):
-                which = np.flatnonzero(may[wall] & ~blocked[part])
-                t = walls.intersect_pairs(
-                    np.full(which.size, wall),
-                    o if o.shape[1] == 1 else o.take(which, axis=1),
-                    d.take(which, axis=1),
-                    t_min[part][which],
-                    t_max[part][which],
-                )
-                blocked[part.start + which[np.isfinite(t)]] = True
+            wall, ray = np.nonzero(may)
+            wall_of.append(wall)
+            ray_of.append(ray + part.start)
+        wall, ray = np.concatenate(wall_of), np.concatenate(ray_of)
+        blocked = np.zeros(rays.size, dtype=bool)
+        for tests in chunks(len(ray), 1, walls):
+            w, r = wall[tests], ray[tests]
+            t = walls.intersect_pairs(
+                w, rays.origins_of(r), rays.direction.take(r, axis=1), t_min[r], t_max[r]
+            )
+            blocked[r[np.isfinite(t)]] = True
         return blocked
 
 
