@@ -399,16 +399,7 @@ def _spawn_mirror_rays(world: World, plan: Plan, rays: RayBatch, at: SurfaceHits
     direction, _ = vecmath.safe_normalize(
         vecmath.reflect(pick(at.view, keep), pick(at.normal, keep))
     )
-    return RayBatch(
-        origin=at.spawn(direction, keep, same_side=True),
-        direction=direction,
-        t_min=pick(at.band, keep),
-        t_max=np.inf,
-        throughput=pick(rays.throughput, keep) * pick(mr, keep),
-        sample=pick(rays.sample, keep),
-        depth=rays.depth + 1,
-        branch=_branch(rays, keep, REFLECTION),
-    )
+    return _children(rays, at, keep, direction, pick(mr, keep), REFLECTION, same_side=True)
 
 
 def _spawn_transmitted_rays(world: World, plan: Plan, rays: RayBatch, at: SurfaceHits) -> RayBatch:
@@ -432,15 +423,25 @@ def _spawn_transmitted_rays(world: World, plan: Plan, rays: RayBatch, at: Surfac
     eta = np.where(pick(at.outward, keep) > 0, 1.0 / index, index)
     direction, _ = vecmath.refract(pick(at.view, keep), pick(at.normal, keep), eta)
     direction, _ = vecmath.safe_normalize(direction)
+    return _children(rays, at, keep, direction, pick(mt, keep), REFRACTION, same_side=False)
+
+
+def _children(rays, at, keep, direction, weight, kind, *, same_side: bool) -> RayBatch:
+    """The bounce rays of hits ``keep`` along unit ``direction``, of ``weight`` each.
+
+    They leave from the hit points off the surface (``SurfaceHits.spawn``: on the
+    incoming side when ``same_side``, else by each direction's side), carry their
+    parents' throughput times ``weight`` and their samples, one bounce deeper.
+    """
     return RayBatch(
-        origin=at.spawn(direction, keep),
+        origin=at.spawn(direction, keep, same_side=same_side),
         direction=direction,
         t_min=pick(at.band, keep),
         t_max=np.inf,
-        throughput=pick(rays.throughput, keep) * pick(mt, keep),
+        throughput=pick(rays.throughput, keep) * weight,
         sample=pick(rays.sample, keep),
         depth=rays.depth + 1,
-        branch=_branch(rays, keep, REFRACTION),
+        branch=_branch(rays, keep, kind),
     )
 
 

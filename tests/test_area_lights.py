@@ -24,12 +24,12 @@ import warnings
 
 import numpy as np
 import pytest
+from reference_compare import check_against_reference, sample_pixels
 from reference_tracer import render_reference
 
 import raytracer
 from raytracer.scene import load_scene, parse_scene
 
-ACCEPT_TOLERANCE, ACCEPT_SHARE = 2e-3, 0.98  # the issue's bar
 SIZE = (48, 48)  # the course scene (the issue's size), on sampled pixels
 INLINE_SIZE = (20, 20)  # the inline scenes, every pixel
 
@@ -62,44 +62,7 @@ def compare(scene, size, sides, given=(), *, pixels=None, spp=4, depth=3, light_
     assert reference.max() > 0.05, "the scene must show something"
     check_parsed(scene, given, sides)
     image = raytracer.render(scene, size=size, **options)
-    assert image.shape == (size[1], size[0], 3)
-    assert not np.isnan(image).any() and np.isfinite(image).all()
-    if pixels is not None:
-        columns, rows = np.array(pixels).T
-        image = image[rows, columns]
-    diff = np.abs(image - reference).max(axis=-1)
-    share = np.mean(diff <= ACCEPT_TOLERANCE)
-    worst = np.unravel_index(np.argmax(diff), diff.shape)
-    where = pixels[worst[0]] if pixels is not None else worst[::-1]
-    assert share >= ACCEPT_SHARE, (
-        f"only {share:.1%} of {diff.size} pixels within {ACCEPT_TOLERANCE}; "
-        f"worst {diff.max():.3g} at (x, y) {where}"
-    )
-    return diff
-
-
-def sample_pixels(size, count, box=None, seed=0) -> list[tuple[int, int]]:
-    """About ``count`` pixels ``(x, y)`` drawn over the image, and as many inside ``box``.
-
-    ``box`` is ``(x0, y0, x1, y1)``, inclusive; the draws are the same on every run. Pixels
-    on the image's two diagonals are left out: in the course's room (square images, the
-    camera on its axis) the seams where the walls meet lie in the planes x = +-y, and so do
-    samples of those pixels, which the reference, with its plain epsilons, may draw dark
-    (its docstring says so; SPEC.md section 3 lights them).
-    """
-    rng = np.random.default_rng(seed)
-    width, height = size
-    chosen = {divmod(int(i), height) for i in rng.choice(width * height, count, replace=False)}
-    if box is not None:
-        x0, y0, x1, y1 = box
-        w, h = x1 - x0 + 1, y1 - y0 + 1
-        inside = rng.choice(w * h, min(count, w * h), replace=False)
-        chosen |= {(x0 + int(i) // h, y0 + int(i) % h) for i in inside}
-    return sorted((x, y) for x, y in chosen if x != y and x + y != width - 1)
-
-
-# --------------------------------------------------------------------------------------
-# The course's area-light scene
+    return check_against_reference(image, reference, size, pixels)
 
 
 def test_course_area_light_matches_the_reference(course_scene):

@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from closed_meshes import octahedron, sphere_mesh
+from reference_compare import check_against_reference, sample_pixels
 from reference_tracer import render_reference
 
 import raytracer
 from raytracer.scene import load_scene, parse_scene
 
-ACCEPT_TOLERANCE, ACCEPT_SHARE = 2e-3, 0.98  # the issue's bar
 SIZE = (48, 48)  # the course scenes (the issue's size), on sampled pixels
 INLINE_SIZE = (20, 20)  # the inline scenes, every pixel
 
@@ -45,41 +45,8 @@ def compare(scene, size, *, pixels=None, spp=4, depth=3, **options) -> np.ndarra
     """
     reference = render_reference(scene, size=size, spp=spp, depth=depth, pixels=pixels, **options)
     image = raytracer.render(scene, size=size, spp=spp, depth=depth, **options)
-    assert image.shape == (size[1], size[0], 3)
-    assert not np.isnan(image).any() and np.isfinite(image).all()
     assert reference.max() > 0.05, "the scene must show something"
-    if pixels is not None:
-        columns, rows = np.array(pixels).T
-        image = image[rows, columns]
-    diff = np.abs(image - reference).max(axis=-1)
-    share = np.mean(diff <= ACCEPT_TOLERANCE)
-    worst = np.unravel_index(np.argmax(diff), diff.shape)
-    where = pixels[worst[0]] if pixels is not None else worst[::-1]
-    assert share >= ACCEPT_SHARE, (
-        f"only {share:.1%} of {diff.size} pixels within {ACCEPT_TOLERANCE}; "
-        f"worst {diff.max():.3g} at (x, y) {where}"
-    )
-    return diff
-
-
-def sample_pixels(size, count, box=None, seed=0) -> list[tuple[int, int]]:
-    """About ``count`` pixels ``(x, y)`` drawn over the image, and as many inside ``box``.
-
-    ``box`` is ``(x0, y0, x1, y1)``, inclusive; the draws are the same on every run. Pixels
-    on the image's two diagonals are left out: in the course's room (square images, the
-    camera on its axis) the seams where the walls meet lie in the planes x = +-y, and so do
-    samples of those pixels, which the reference, with its plain epsilons, may draw dark
-    (its docstring says so; SPEC.md section 3 lights them).
-    """
-    rng = np.random.default_rng(seed)
-    width, height = size
-    chosen = {divmod(int(i), height) for i in rng.choice(width * height, count, replace=False)}
-    if box is not None:
-        x0, y0, x1, y1 = box
-        w, h = x1 - x0 + 1, y1 - y0 + 1
-        inside = rng.choice(w * h, min(count, w * h), replace=False)
-        chosen |= {(x0 + int(i) // h, y0 + int(i) % h) for i in inside}
-    return sorted((x, y) for x, y in chosen if x != y and x + y != width - 1)
+    return check_against_reference(image, reference, size, pixels)
 
 
 def course_box(size, centre, radius, n=3.0) -> tuple[int, int, int, int]:
