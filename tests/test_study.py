@@ -73,6 +73,41 @@ def grid_scene() -> str:
 """
 
 
+# A red ball over a floor under a large square light (type 3, side 3): its shadow is
+# mostly penumbra, which a single light sample renders as a hard shadow.
+SOFT_SHADOW = """(Material white (color .8 .8 .8) (ma .2) (ml .8) (ms 0) (msp 10) (mr 0))
+(Material red (color .9 .3 .3) (ma .2) (ml .8) (ms 0) (msp 10) (mr 0))
+(Sphere floor (radius 100) (material white))
+(Sphere ball (radius .8) (material red))
+(Light amb (type 0) (color .2 .2 .2))
+(Light panel (type 3) (color 6 6 6) (falloff 1) (deaddistance .5) (size 3))
+(Camera eye (l -1) (r 1) (b -1) (t 1) (n 1.5))
+(G world
+    (I cam eye)
+    (I a amb)
+    (I p panel (T 0 3 -5))
+    (I f floor (T 0 -101.5 -5))
+    (I b ball (T 0 -.3 -5)))
+(Render world)
+"""
+
+# A glass ball (index 1.5) in front of a matte one, lit by a point light.
+GLASS = """(Material glass (color .8 .8 .8) (ma 0) (ml 0) (ms .05) (msp 40) (mt .9) (mtn 1.5))
+(Material coral (color .9 .45 .35) (ma .3) (ml .7) (ms .2) (msp 10) (mr 0))
+(Sphere g (radius 1.2) (material glass))
+(Sphere back (radius 2) (material coral))
+(Light amb (type 0) (color .3 .3 .3))
+(Light bulb (type 2) (color 3 3 3) (falloff 1) (deaddistance 1))
+(Camera eye (l -1) (r 1) (b -1) (t 1) (n 2))
+(G world
+    (I cam eye)
+    (I a amb)
+    (I p bulb (T 2 3 -2))
+    (I front g (T 0 0 -5))
+    (I behind back (T .8 .5 -10)))
+(Render world)
+"""
+
 # A scene error at line 3, column 21: an undefined material.
 BAD = """(Material m (color 1 1 1))
 (Camera c)
@@ -92,6 +127,24 @@ def scene_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def study(scene_file):
     return run_study_full(scene_file, quick=True)
+
+
+@pytest.fixture(scope="module")
+def soft_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("study") / "soft.scd"
+    path.write_text(SOFT_SHADOW)
+    return path
+
+
+@pytest.fixture(scope="module")
+def soft_study(soft_file):
+    """The full sweep (light samples 1 to 64) at 16x16, against a 4 spp reference.
+
+    The reference differs from the light-samples rows in its light samples only (its
+    depth 8 adds nothing: there are no mirrors), so their errors are those of the
+    light sampling alone; 4 spp also keeps the reference cheap.
+    """
+    return run_study_full(soft_file, size=(16, 16), repeat=1, reference={"spp": 4})
 
 
 def by_knob(rows, knob):
@@ -130,7 +183,9 @@ def test_camera_rays_are_pixels_times_samples(study):
     w, h = study.size
     for row in study.rows:
         assert row["camera_rays"] == w * h * row["spp"]
-        assert row["rays"] == row["camera_rays"] + row["shadow_rays"] + row["bounce_rays"]
+        kinds = ("camera_rays", "shadow_rays", "bounce_rays", "refraction_rays")
+        assert row["rays"] == sum(row[k] for k in kinds)
+        assert row["refraction_rays"] == 0  # no glass
     rays = [r["rays"] for r in sorted(by_knob(study.rows, "spp"), key=lambda r: r["spp"])]
     assert rays == sorted(rays) and len(set(rays)) == len(rays)
 
@@ -177,6 +232,78 @@ def test_jitter_moves_samples_but_keeps_their_number(study):
     regular, jittered = one(study.rows, "jitter", False), one(study.rows, "jitter", True)
     assert jittered["camera_rays"] == regular["camera_rays"]
     assert jittered["mean_abs"] != regular["mean_abs"]
+
+
+# --------------------------------------------------------------------------------------
+# Light samples: a knob where the scene has an area light, and only there
+
+
+def test_light_samples_are_a_knob_only_with_an_area_light(study, soft_study):
+    assert soft_study.area_lights == 1 and study.area_lights == 0
+    assert "light_samples" in {r["knob"] for r in soft_study.rows}
+    assert "light_samples" not in {r["knob"] for r in study.rows}
+    # Without an area light the light samples change nothing and are not recorded.
+    assert all(r["light_samples"] is None for r in study.rows)
+    assert study.reference.light_samples is None
+    assert "light samples" not in summarize(study)
+    assert [(r["knob"], r["value"]) for r in soft_study.rows] == [
+        (knob, getattr(s, knob)) for knob, s in sweep(area_lights=True)
+    ]
+
+
+def test_light_sample_rows_have_their_values(soft_study):
+    light = by_knob(soft_study.rows, "light_samples")
+    assert sorted(r["light_samples"] for r in light) == [1, 4, 16, 64]
+    assert all(r["value"] == r["light_samples"] for r in light)
+    # Every other knob keeps the baseline's 16; the reference samples more than any.
+    assert {r["light_samples"] for r in soft_study.rows if r["knob"] != "light_samples"} == {16}
+    assert soft_study.reference.light_samples == 256
+    quick = sweep(quick=True, area_lights=True)
+    assert [s.light_samples for k, s in quick if k == "light_samples"] == [1, 4, 16]
+
+
+def test_light_samples_cost_shadow_rays_and_buy_accuracy(soft_study):
+    light = sorted(by_knob(soft_study.rows, "light_samples"), key=lambda r: r["light_samples"])
+    # The same camera rays; shadow rays about N per lit shading point.
+    assert len({r["camera_rays"] for r in light}) == 1
+    for fewer, more in itertools.pairwise(light):
+        ratio = more["shadow_rays"] / fewer["shadow_rays"]
+        assert 2 < ratio < 8  # 4x the samples
+        assert more["mean_abs"] < fewer["mean_abs"]
+        assert more["psnr"] > fewer["psnr"]
+    assert light[0]["frac_8bit"] > light[-1]["frac_8bit"]
+
+
+def test_the_summary_has_a_light_samples_sentence(soft_study, tmp_path):
+    text = " ".join(summarize(soft_study).split())  # the text is wrapped
+    assert "Light samples per area light (1 to 64" in text
+    assert "256 light samples (16x16 regular grid)" in text  # the reference
+    assert "BVH default, 16 light samples." in text  # the baseline
+    assert "no mirrors or glass" in text  # depth on this scene
+    with write_outputs(soft_study, tmp_path)["csv"].open() as f:
+        cells = [r["light_samples"] for r in csv.DictReader(f)]
+    assert set(cells) == {"1", "4", "16", "64"}
+
+
+def test_the_quick_study_of_an_area_light_samples_up_to_16(soft_file, study, tmp_path):
+    quick = run_study_full(soft_file, quick=True, size=(12, 12))
+    light = by_knob(quick.rows, "light_samples")
+    assert sorted(r["light_samples"] for r in light) == [1, 4, 16]
+    assert quick.reference.light_samples == 64
+    # Without an area light the CSV's light_samples cells are empty.
+    with write_csv(study.rows, tmp_path / "grid.csv").open() as f:
+        assert {r["light_samples"] for r in csv.DictReader(f)} == {""}
+
+
+def test_depth_counts_refraction_rays_in_glass(tmp_path):
+    path = tmp_path / "glass.scd"
+    path.write_text(GLASS)
+    found = run_study_full(path, quick=True, size=(12, 12), reference={"spp": 4})
+    depth = {r["depth"]: r for r in by_knob(found.rows, "depth")}
+    assert depth[0]["refraction_rays"] == 0
+    assert all(depth[d]["refraction_rays"] > 0 for d in (1, 3))
+    assert depth[3]["mean_abs"] < depth[0]["mean_abs"]
+    assert "refraction rays" in " ".join(summarize(found).split())
 
 
 def test_a_reference_equal_to_a_setting_gives_infinite_psnr(scene_file, tmp_path):
@@ -292,6 +419,8 @@ def test_short_labels():
     assert short_label(row(4, 1, 1)) == "baseline"
     assert short_label(row(16, 1, 1)) == "spp 16"
     assert short_label(row(4, 1, 1, bvh="off")) == "BVH off"
+    assert short_label({**row(4, 1, 1), "light_samples": 64}) == "light samples 64"
+    assert short_label({**row(4, 1, 1), "light_samples": None}) == "baseline"
 
 
 # --------------------------------------------------------------------------------------

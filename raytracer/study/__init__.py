@@ -7,18 +7,19 @@ a converged reference image:
 * **knobs**, varied one at a time around a baseline (4 spp, depth 3, float64,
   regular grid, BVH default): samples per pixel (1, 4, 9, 16, 25, 36, 64), bounce
   depth (0 to 5), precision (float32, float64), regular or jittered sampling
-  (fixed seed), and the BVH (off, default, forced on), which changes nothing but
-  time;
+  (fixed seed), the BVH (off, default, forced on), which changes nothing but
+  time, and, only where the scene has an area light, the light samples per area
+  light (1, 4, 16, 64; the baseline samples 16);
 * **time**: the median wall time of ``repeat`` in-process renders of the already
   flattened world (parsing is not timed), taken in rounds over all settings, and
   rays per second; also the median CPU time of the process, which other load on
   the machine disturbs less;
 * **error** against the reference (256 spp as a 16x16 regular grid, depth 8,
-  float64), rendered once: PSNR and SSIM from :mod:`skimage.metrics` on the
-  images *clipped* to [0, 1] with ``data_range=1`` (what a viewer sees), the max
-  and mean absolute error of the *linear* (unclipped) images, and the fraction of
-  pixels whose 8-bit value (:func:`raytracer.film.to_8bit`) differs in any
-  channel.
+  256 light samples, float64), rendered once: PSNR and SSIM from
+  :mod:`skimage.metrics` on the images *clipped* to [0, 1] with ``data_range=1``
+  (what a viewer sees), the max and mean absolute error of the *linear*
+  (unclipped) images, and the fraction of pixels whose 8-bit value
+  (:func:`raytracer.film.to_8bit`) differs in any channel.
 
 Outputs (``--out DIR``): ``study.csv`` (one row per knob and value, the baseline
 in every knob's sweep), ``summary.txt`` and ``pareto.png`` (PSNR and mean
@@ -83,8 +84,10 @@ from raytracer.study.sweep import (
     DEPTHS,
     DTYPES,
     JITTER,
+    LIGHT_SAMPLES,
     QUICK_BVH,
     QUICK_DEPTHS,
+    QUICK_LIGHT_SAMPLES,
     QUICK_REFERENCE,
     QUICK_SPP,
     REFERENCE,
@@ -93,6 +96,7 @@ from raytracer.study.sweep import (
     SPP,
     Setting,
     describe,
+    for_scene,
     setting_of,
     short_label,
     sweep,
@@ -112,9 +116,11 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "JITTER",
+    "LIGHT_SAMPLES",
     "QUALITY_LEVELS",
     "QUICK_BVH",
     "QUICK_DEPTHS",
+    "QUICK_LIGHT_SAMPLES",
     "QUICK_REFERENCE",
     "QUICK_SIZE",
     "QUICK_SPP",
@@ -131,6 +137,7 @@ __all__ = [
     "compare",
     "describe",
     "distinct_rows",
+    "for_scene",
     "knob_sentences",
     "main",
     "measure",

@@ -43,9 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m raytracer.study",
         description="Measure what accuracy costs in time: render a scene across samples per "
-        "pixel, bounce depth, precision, jitter and BVH, one knob at a time around a baseline "
+        "pixel, bounce depth, precision, jitter, BVH and, where the scene has an area light, "
+        "light samples, one knob at a time around a baseline "
         f"({BASELINE.describe()}), and compare every image with a converged reference "
-        f"({REFERENCE.spp} spp, depth {REFERENCE.depth}, {REFERENCE.dtype}, regular grid) by "
+        f"({REFERENCE.spp} spp, depth {REFERENCE.depth}, {REFERENCE.light_samples} light "
+        f"samples, {REFERENCE.dtype}, regular grid) by "
         "PSNR, SSIM, max/mean absolute error and 8-bit differences.",
         epilog="Writes study.csv, summary.txt and pareto.png (pareto.png needs matplotlib). "
         "Errors in the scene are reported as file:line:col: message, with exit status 1.",
@@ -76,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         help="a fast look: few settings (spp 1/4/16, depth 0/1/3, float32/64, jitter off/on, "
-        "BVH off/default), reference 64 spp depth 6, small image, one render each",
+        "BVH off/default, light samples 1/4/16), reference 64 spp depth 6 64 light samples, "
+        "small image, one render each",
     )
     p.add_argument(
         "--workers",

@@ -22,6 +22,7 @@ COLOURS = {
     "dtype": "tab:green",
     "jitter": "tab:red",
     "bvh": "tab:purple",
+    "light_samples": "tab:brown",
 }
 
 
@@ -99,7 +100,11 @@ def plot_pareto(study: Study, path: str | Path) -> bool:
     handles = [
         Line2D([], [], color="gold", linewidth=2, label="Pareto front (time vs PSNR)"),
         Line2D([], [], color="black", label="baseline", **marker),
-        *(Line2D([], [], color=c, label=knob, **marker) for knob, c in COLOURS.items()),
+        *(
+            Line2D([], [], color=c, label=knob, **marker)
+            for knob, c in COLOURS.items()
+            if any(r["knob"] == knob for r in study.rows)
+        ),
     ]
     # Outside the axes: inside, it would hide points (needs matplotlib >= 3.7).
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)

@@ -21,7 +21,7 @@ from raytracer.aggregate import BVH_THRESHOLD
 from raytracer.study.metrics import cheapest, pareto
 from raytracer.study.plot import plot_pareto
 from raytracer.study.run import COLUMNS, Study
-from raytracer.study.sweep import BASELINE, SEED, describe, short_label
+from raytracer.study.sweep import BASELINE, SEED, describe, for_scene, short_label
 
 # Images of BVH settings closer than this to the baseline's differ by traversal
 # rounding only (the same rays hit the same primitives, so only the last bits of
@@ -30,6 +30,8 @@ BVH_TOLERANCE = 1e-9
 
 
 def _cell(value: Any) -> str:
+    if value is None:  # light samples of a scene without area lights
+        return ""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -40,8 +42,9 @@ def _cell(value: Any) -> str:
 def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
     """Write rows as CSV with the columns of :data:`~raytracer.study.run.COLUMNS`.
 
-    Floats keep six significant digits; an infinite PSNR is written ``inf`` and
-    booleans ``true``/``false``.
+    Floats keep six significant digits; an infinite PSNR is written ``inf``,
+    booleans ``true``/``false``, and None (the light samples of a scene without
+    area lights) as an empty cell.
     """
     path = Path(path)
     with path.open("w", newline="") as f:
@@ -110,12 +113,15 @@ def _depth_sentence(rows: list[dict]) -> str | None:
     if len(depth) < 2:
         return None
     lo, hi = depth[0], depth[-1]
-    if all(r["bounce_rays"] == 0 for r in depth):
+    if all(r["bounce_rays"] == 0 and r.get("refraction_rays", 0) == 0 for r in depth):
         return (
-            f"Bounce depth ({lo['depth']} to {hi['depth']}): the scene has no mirrors, so "
-            f"no depth traces a bounce ray and the error is the same at every depth "
+            f"Bounce depth ({lo['depth']} to {hi['depth']}): the scene has no mirrors or "
+            f"glass, so no depth traces a bounce ray and the error is the same at every depth "
             f"(PSNR {_db(lo['psnr'])}); only timing noise differs."
         )
+    rays = f"{hi['bounce_rays']:,} bounce"
+    if hi.get("refraction_rays", 0):
+        rays += f" and {hi['refraction_rays']:,} refraction"
     # The shallowest depth already within 0.1 dB of the deepest one studied.
     enough = next(r for r in depth if r["psnr"] >= hi["psnr"] - 0.1)
     if enough is hi:
@@ -123,7 +129,7 @@ def _depth_sentence(rows: list[dict]) -> str | None:
     else:
         tail = f"depth {enough['depth']} is already within 0.1 dB of depth {hi['depth']}."
     return (
-        f"Bounce depth ({lo['depth']} to {hi['depth']}): {hi['bounce_rays']:,} bounce "
+        f"Bounce depth ({lo['depth']} to {hi['depth']}): {rays} "
         f"rays and {_ratio(hi['seconds'], lo['seconds'])} the time ({lo['seconds']:.3g} "
         f"to {hi['seconds']:.3g} s) buy PSNR {_db(lo['psnr'])} to {_db(hi['psnr'])} "
         f"(8-bit differences {lo['frac_8bit']:.1%} to {hi['frac_8bit']:.1%}); {tail}"
@@ -158,6 +164,35 @@ def _jitter_sentence(rows: list[dict]) -> str | None:
     )
 
 
+def _light_samples_sentence(rows: list[dict]) -> str | None:
+    light = sorted(_knob_rows(rows, "light_samples"), key=lambda r: r["light_samples"])
+    if len(light) < 2:
+        return None
+    lo, hi = light[0], light[-1]
+    # The fewest samples already within 0.1 dB of the most studied.
+    enough = next(r for r in light if r["psnr"] >= hi["psnr"] - 0.1)
+    if enough is hi:
+        tail = (
+            f"PSNR still improves from {light[-2]['light_samples']} to "
+            f"{hi['light_samples']} samples."
+        )
+    else:
+        n = enough["light_samples"]
+        tail = (
+            f"{n} sample{' is' if n == 1 else 's are'} already within 0.1 dB of "
+            f"{hi['light_samples']}."
+        )
+    return (
+        f"Light samples per area light ({lo['light_samples']} to {hi['light_samples']}, "
+        f"a regular grid on the light, at {lo['spp']} spp): "
+        f"{_ratio(hi['shadow_rays'], lo['shadow_rays'])} the shadow rays and "
+        f"{_ratio(hi['seconds'], lo['seconds'])} the time ({lo['seconds']:.3g} to "
+        f"{hi['seconds']:.3g} s) buy PSNR {_db(lo['psnr'])} to {_db(hi['psnr'])} and mean "
+        f"absolute error {lo['mean_abs']:.2g} to {hi['mean_abs']:.2g} (8-bit differences "
+        f"{lo['frac_8bit']:.1%} to {hi['frac_8bit']:.1%}); {tail}"
+    )
+
+
 def _bvh_sentence(study: Study) -> str | None:
     bvh = _knob_rows(study.rows, "bvh")
     if len(bvh) < 2:
@@ -187,6 +222,7 @@ def knob_sentences(study: Study) -> dict[str, str]:
         "dtype": _dtype_sentence(study.rows),
         "jitter": _jitter_sentence(study.rows),
         "bvh": _bvh_sentence(study),
+        "light_samples": _light_samples_sentence(study.rows),
     }
     return {knob: text for knob, text in sentences.items() if text is not None}
 
@@ -201,9 +237,13 @@ def _reference_line(study: Study) -> str:
     ref = study.reference
     k = math.isqrt(ref.spp)
     grid = "jittered" if ref.jitter else "regular"
+    light = ""
+    if ref.light_samples is not None:
+        n = math.isqrt(ref.light_samples)
+        light = f", {ref.light_samples} light samples ({n}x{n} {grid} grid)"
     return (
-        f"Reference: {ref.spp} spp ({k}x{k} {grid} grid), depth {ref.depth}, {ref.dtype}, "
-        f"BVH {ref.bvh}, rendered once: {study.reference_seconds:.2f} s, "
+        f"Reference: {ref.spp} spp ({k}x{k} {grid} grid), depth {ref.depth}{light}, "
+        f"{ref.dtype}, BVH {ref.bvh}, rendered once: {study.reference_seconds:.2f} s, "
         f"{study.reference_rays:,} rays."
     )
 
@@ -230,7 +270,8 @@ def summarize(study: Study, *, psnr: float = 40.0, ssim: float = 0.99) -> str:
         f"{study.workers} worker(s)."
     )
     lines += ["", *_wrap(_reference_line(study))]
-    lines += _wrap(f"Baseline (each knob varies alone around it): {BASELINE.describe()}.")
+    baseline = for_scene(BASELINE, area_lights=study.area_lights > 0)
+    lines += _wrap(f"Baseline (each knob varies alone around it): {baseline.describe()}.")
     lines += _wrap(
         "Errors: PSNR and SSIM (skimage.metrics, data_range=1) of the images clipped to "
         "[0, 1]; max and mean absolute error of the linear (unclipped) images; 8-bit "

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from raytracer.render import as_world, render_full
 from raytracer.scene.model import Scene
+from raytracer.stats import RAY_KINDS
 from raytracer.study.metrics import compare
 from raytracer.study.sweep import (
     BASELINE,
@@ -31,6 +32,7 @@ from raytracer.study.sweep import (
     REFERENCE,
     SETTING_COLUMNS,
     Setting,
+    for_scene,
     sweep,
 )
 from raytracer.world import World
@@ -50,6 +52,7 @@ COLUMNS = (
     "camera_rays",
     "shadow_rays",
     "bounce_rays",
+    "refraction_rays",
     "rays_per_second",
     "psnr",
     "ssim",
@@ -110,7 +113,7 @@ def measure(
         result = render_full(world, settings)
         runs.append(time.perf_counter() - start)
         cpu_runs.append(time.process_time() - cpu)
-    rays = {kind: int(result.stats.rays.get(kind, 0)) for kind in ("camera", "shadow", "bounce")}
+    rays = {kind: int(result.stats.rays.get(kind, 0)) for kind in RAY_KINDS}
     rays["total"] = int(result.stats.total_rays)
     return Measurement(
         result.image,
@@ -150,6 +153,9 @@ class Study:
         For each BVH value studied, ``(max_abs, frac_8bit)`` of its image against
         the baseline's (BVH default): the BVH must change nothing but time, and
         rounding in the traversal may change the last bits only.
+    area_lights : int
+        The scene's area lights; with none, the light samples are no knob (and
+        every row's ``light_samples`` is None).
     """
 
     rows: list[dict]
@@ -164,6 +170,7 @@ class Study:
     primitives: dict[str, int]
     warnings: list[warnings.WarningMessage] = field(default_factory=list)
     bvh_difference: dict[str, tuple[float, float]] = field(default_factory=dict)
+    area_lights: int = 0
 
 
 def run_study(
@@ -188,25 +195,29 @@ def run_study(
         ``quick``.
     quick : bool
         Few settings (spp 1/4/16, depth 0/1/3, both precisions, jitter off/on, BVH
-        off/default) and a cheaper reference (64 spp, depth 6).
+        off/default, light samples 1/4/16) and a cheaper reference (64 spp, depth
+        6, 64 light samples).
     workers : int
         Worker processes per render; 1 (the default) keeps every setting on one
         core so that times compare like with like.
     reference : mapping, (H, W, 3) array or None
-        None: the converged reference (256 spp, depth 8, float64, regular; 64 spp,
-        depth 6 with ``quick``). A mapping overrides fields of it, e.g.
-        ``{"spp": 1024}``. An array is used as the reference image itself.
+        None: the converged reference (256 spp, depth 8, 256 light samples,
+        float64, regular; 64 spp, depth 6, 64 light samples with ``quick``). A
+        mapping overrides fields of it, e.g. ``{"spp": 1024}``. An array is used
+        as the reference image itself.
 
     Returns
     -------
     list of dict
         Rows with the keys of :data:`COLUMNS`: ``knob`` and ``value`` (the knob
-        varied and its value), the setting (``spp, depth, dtype, jitter, bvh``),
+        varied and its value), the setting (``spp, depth, dtype, jitter, bvh,
+        light_samples``; the light samples are a knob, 1/4/16/64, only where the
+        scene has an area light, and None in every row where it has none),
         ``seconds`` (median wall time), ``cpu_seconds`` (median CPU time of this
-        process), ``rays`` (total; also ``camera_rays``,
-        ``shadow_rays``, ``bounce_rays``), ``rays_per_second``, and the errors of
-        :func:`~raytracer.study.metrics.compare` (``psnr`` is inf where the image
-        equals the reference).
+        process), ``rays`` (total; also ``camera_rays``, ``shadow_rays``,
+        ``bounce_rays``, ``refraction_rays``), ``rays_per_second``, and the errors
+        of :func:`~raytracer.study.metrics.compare` (``psnr`` is inf where the
+        image equals the reference).
 
     Warns
     -----
@@ -256,6 +267,9 @@ def run_study_full(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         world = as_world(scene)
+        # Light samples are a knob only where there is an area light to sample.
+        area_lights = len(world.lights.area_position)
+        points = sweep(quick=quick, area_lights=area_lights > 0)
         ref_setting, ref_image, ref_seconds, ref_rays = _reference(
             world, reference, quick=quick, size=size, workers=workers
         )
@@ -263,7 +277,7 @@ def run_study_full(
             say(f"reference: {ref_setting.describe()}: {ref_seconds:.2f} s, {ref_rays:,} rays")
 
         # The baseline is in every knob's sweep: render each distinct setting once.
-        settings = list(dict.fromkeys(setting for _, setting in sweep(quick=quick)))
+        settings = list(dict.fromkeys(setting for _, setting in points))
         measured: dict[Setting, Measurement] = {}
         # Repeats go round the whole sweep rather than back to back: a burst of load
         # from other processes then slows one run of several settings, which the
@@ -284,11 +298,12 @@ def run_study_full(
             m.seconds = statistics.median(m.runs)
             m.cpu_seconds = statistics.median(m.cpu_runs)
         errors = {setting: compare(m.image, ref_image) for setting, m in measured.items()}
-        rows = [_row(knob, s, measured[s], errors[s]) for knob, s in sweep(quick=quick)]
-    base = measured[BASELINE].image
+        rows = [_row(knob, s, measured[s], errors[s]) for knob, s in points]
+    baseline = for_scene(BASELINE, area_lights=area_lights > 0)
+    base = measured[baseline].image
     bvh_difference = {}
     for setting, m in measured.items():
-        if setting == replace(BASELINE, bvh=setting.bvh):
+        if setting == replace(baseline, bvh=setting.bvh):
             d = compare(m.image, base)
             bvh_difference[setting.bvh] = (d["max_abs"], d["frac_8bit"])
     return Study(
@@ -304,6 +319,7 @@ def run_study_full(
         primitives=dict(world.primitive_counts()),
         warnings=_distinct(caught),
         bvh_difference=bvh_difference,
+        area_lights=area_lights,
     )
 
 
@@ -316,7 +332,10 @@ def _reference(world, reference, *, quick, size, workers):
                 f"reference image has shape {image.shape}, expected {(size[1], size[0], 3)}"
             )
         return None, image, math.nan, 0
-    setting = replace(QUICK_REFERENCE if quick else REFERENCE, **dict(reference or {}))
+    default = for_scene(
+        QUICK_REFERENCE if quick else REFERENCE, area_lights=len(world.lights.area_position) > 0
+    )
+    setting = replace(default, **dict(reference or {}))
     m = measure(world, setting, size=size, repeat=1, workers=workers)
     return setting, m.image, m.seconds, m.rays["total"]
 
@@ -330,6 +349,7 @@ def _row(knob: str, setting: Setting, m: Measurement, errors: dict[str, float]) 
         camera_rays=m.rays["camera"],
         shadow_rays=m.rays["shadow"],
         bounce_rays=m.rays["bounce"],
+        refraction_rays=m.rays["refraction"],
         rays_per_second=m.rays["total"] / m.seconds if m.seconds > 0 else math.nan,
     )
     row.update(errors)

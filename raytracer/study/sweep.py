@@ -1,10 +1,15 @@
 """What a study renders: the knobs, their values, and one setting per point.
 
-A :class:`Setting` is one point of the study: the five render options that trade
+A :class:`Setting` is one point of the study: the six render options that trade
 accuracy for time. :func:`sweep` varies each knob alone around :data:`BASELINE`;
 :data:`REFERENCE` is the converged image every point is compared with. A row of
 the study carries its setting in the columns :data:`SETTING_COLUMNS`, which
 :func:`describe` and :func:`short_label` put into words.
+
+The light samples matter only where the scene has an area light: for a scene
+without one, :func:`sweep` leaves that knob out and every setting's
+``light_samples`` is None (the renderer's default, which then changes nothing),
+written as an empty CSV cell and left out of :func:`describe`.
 """
 
 from __future__ import annotations
@@ -23,9 +28,11 @@ DEPTHS = (0, 1, 2, 3, 4, 5)
 DTYPES = ("float32", "float64")
 JITTER = (False, True)
 BVH = ("off", "default", "on")
+LIGHT_SAMPLES = (1, 4, 16, 64)
 QUICK_SPP = (1, 4, 16)
 QUICK_DEPTHS = (0, 1, 3)
 QUICK_BVH = ("off", "default")
+QUICK_LIGHT_SAMPLES = (1, 4, 16)
 
 # What the BVH column means, as RenderSettings.accelerate.
 ACCELERATE = {"default": None, "off": False, "on": True}
@@ -34,7 +41,7 @@ ACCELERATE = {"default": None, "off": False, "on": True}
 SEED = 0
 
 # The columns of a row that say which setting it is, in CSV order.
-SETTING_COLUMNS = ("spp", "depth", "dtype", "jitter", "bvh")
+SETTING_COLUMNS = ("spp", "depth", "dtype", "jitter", "bvh", "light_samples")
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,10 @@ class Setting:
         Jittered (seeded with ``SEED``) rather than regular grid samples.
     bvh : {"default", "off", "on"}
         :attr:`~raytracer.settings.RenderSettings.accelerate`: None, False, True.
+    light_samples : int or None
+        Points each area light is sampled by (a perfect square, a grid on its
+        square; jittered with ``jitter``). None: the scene has no area light, so
+        the renderer's default is used and changes nothing.
     """
 
     spp: int = 4
@@ -60,6 +71,7 @@ class Setting:
     dtype: str = "float64"
     jitter: bool = False
     bvh: str = "default"
+    light_samples: int | None = 16
 
     def render_settings(self, *, size: tuple[int, int], workers: int = 1) -> RenderSettings:
         """The :class:`~raytracer.settings.RenderSettings` that render this setting.
@@ -74,9 +86,10 @@ class Setting:
         Examples
         --------
         >>> s = Setting(spp=16, bvh="off").render_settings(size=(8, 8))
-        >>> s.samples_per_edge, s.accelerate, s.dtype.name
-        (4, False, 'float64')
+        >>> s.samples_per_edge, s.accelerate, s.dtype.name, s.light_samples
+        (4, False, 'float64', 16)
         """
+        light = {} if self.light_samples is None else {"light_samples": self.light_samples}
         return RenderSettings(
             size=size,
             spp=self.spp,
@@ -86,6 +99,7 @@ class Setting:
             seed=SEED,
             workers=workers,
             accelerate=ACCELERATE[self.bvh],
+            **light,
         )
 
     def describe(self) -> str:
@@ -94,17 +108,34 @@ class Setting:
 
 
 BASELINE = Setting()
-REFERENCE = Setting(spp=256, depth=8)
-QUICK_REFERENCE = Setting(spp=64, depth=6)
+REFERENCE = Setting(spp=256, depth=8, light_samples=256)
+QUICK_REFERENCE = Setting(spp=64, depth=6, light_samples=64)
 
 
-def sweep(*, quick: bool = False) -> list[tuple[str, Setting]]:
+def for_scene(setting: Setting, *, area_lights: bool) -> Setting:
+    """``setting`` as a scene renders it: light samples None where it has no area light.
+
+    Examples
+    --------
+    >>> for_scene(REFERENCE, area_lights=False).light_samples is None
+    True
+    >>> for_scene(REFERENCE, area_lights=True).light_samples
+    256
+    """
+    return setting if area_lights else replace(setting, light_samples=None)
+
+
+def sweep(*, quick: bool = False, area_lights: bool = False) -> list[tuple[str, Setting]]:
     """The settings of a study: each knob varied alone around :data:`BASELINE`.
 
     Parameters
     ----------
     quick : bool
         The few settings of ``--quick`` instead of the full study.
+    area_lights : bool
+        The scene has an area light: sweep the light samples too (1, 4, 16, 64;
+        1, 4, 16 with ``quick``). Without one they cannot change the image, so
+        the knob is left out and every setting's ``light_samples`` is None.
 
     Returns
     -------
@@ -115,6 +146,10 @@ def sweep(*, quick: bool = False) -> list[tuple[str, Setting]]:
     --------
     >>> [(knob, s.spp) for knob, s in sweep(quick=True) if knob == "spp"]
     [('spp', 1), ('spp', 4), ('spp', 16)]
+    >>> [s.light_samples for knob, s in sweep(area_lights=True) if knob == "light_samples"]
+    [1, 4, 16, 64]
+    >>> "light_samples" in {knob for knob, _ in sweep()}
+    False
     """
     values = {
         "spp": QUICK_SPP if quick else SPP,
@@ -123,7 +158,10 @@ def sweep(*, quick: bool = False) -> list[tuple[str, Setting]]:
         "jitter": JITTER,
         "bvh": QUICK_BVH if quick else BVH,
     }
-    return [(knob, replace(BASELINE, **{knob: v})) for knob, vs in values.items() for v in vs]
+    if area_lights:
+        values["light_samples"] = QUICK_LIGHT_SAMPLES if quick else LIGHT_SAMPLES
+    base = for_scene(BASELINE, area_lights=area_lights)
+    return [(knob, replace(base, **{knob: v})) for knob, vs in values.items() for v in vs]
 
 
 def setting_of(row: Mapping[str, Any]) -> tuple:
@@ -138,9 +176,17 @@ def describe(row: Mapping[str, Any]) -> str:
     --------
     >>> describe({"spp": 16, "depth": 3, "dtype": "float32", "jitter": True, "bvh": "off"})
     'spp 16, depth 3, float32, jittered, BVH off'
+    >>> describe({**BASELINE.__dict__, "light_samples": 64})
+    'spp 4, depth 3, float64, regular, BVH default, 64 light samples'
+    >>> describe({**BASELINE.__dict__, "light_samples": 1})
+    'spp 4, depth 3, float64, regular, BVH default, 1 light sample'
     """
     sampling = "jittered" if row["jitter"] else "regular"
-    return f"spp {row['spp']}, depth {row['depth']}, {row['dtype']}, {sampling}, BVH {row['bvh']}"
+    text = f"spp {row['spp']}, depth {row['depth']}, {row['dtype']}, {sampling}, BVH {row['bvh']}"
+    n = row.get("light_samples")
+    if n is not None:
+        text += f", {n} light sample{'' if n == 1 else 's'}"
+    return text
 
 
 def short_label(row: Mapping[str, Any]) -> str:
@@ -150,11 +196,14 @@ def short_label(row: Mapping[str, Any]) -> str:
     --------
     >>> short_label({"spp": 4, "depth": 0, "dtype": "float64", "jitter": False, "bvh": "default"})
     'depth 0'
+    >>> short_label({**BASELINE.__dict__, "light_samples": 1})
+    'light samples 1'
     """
     parts = []
     for key in SETTING_COLUMNS:
         value, base = row.get(key), getattr(BASELINE, key)
-        if value == base:
+        # No light samples: a scene without area lights, where they are no knob.
+        if value == base or (key == "light_samples" and value is None):
             continue
         if key == "jitter":
             parts.append("jittered" if value else "regular")
@@ -162,6 +211,8 @@ def short_label(row: Mapping[str, Any]) -> str:
             parts.append(str(value))
         elif key == "bvh":
             parts.append(f"BVH {value}")
+        elif key == "light_samples":
+            parts.append(f"light samples {value}")
         else:
             parts.append(f"{key} {value}")
     return ", ".join(parts) or "baseline"
