@@ -29,6 +29,8 @@ found them, so every choice of accelerators gives the same image.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -85,7 +87,8 @@ class Aggregate:
         for shape in shapes:
             size = len(shape.ids)
             if not (size > BVH_THRESHOLD if accelerate is None else accelerate):
-                parts.append(Dense(shape))
+                # accelerate=False is brute force through and through.
+                parts.append(Dense(shape, None if accelerate is False else OrderedDict()))
                 continue
             big = (
                 accel.big_primitives(*shape.bounds(), BVH_THRESHOLD)

@@ -22,8 +22,9 @@ class Dense:
     """A shape whose primitives every ray tests (an accelerator that accelerates nothing)."""
 
     shape: Shape
-    # Light buffers for area lights' shadow rays (see any_hit), by light.
-    buffers: OrderedDict = field(default_factory=OrderedDict, compare=False)
+    # Light buffers for area lights' shadow rays (see any_hit), by light; None for
+    # plain brute force (the reference the accelerators are tested against).
+    buffers: OrderedDict | None = field(default_factory=OrderedDict, compare=False)
     tree = False
 
     def closest(self, rays: Rays, best: Nearest) -> None:

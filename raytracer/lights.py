@@ -220,7 +220,13 @@ def area(
     sample = np.broadcast_to(sample, (3, n, m)).reshape(3, -1)
     eps = float(np.finfo(dtype).eps) / 2
     scale = np.abs(sample).max(axis=0) + np.tile(np.abs(points).max(axis=0), n) + dist
-    reach = 0.5 * float(np.linalg.norm(u) + np.linalg.norm(v))
+    # Half the square's diagonal bounds every sample's distance from the centre;
+    # grown by the rounding of the sample points' coordinates, so that a light
+    # buffer built for this reach holds them in float32 too. math.hypot, not
+    # np.linalg.norm: an edge component of 1e-200 must not raise an underflow.
+    edges = math.hypot(*u.ravel().tolist()) + math.hypot(*v.ravel().tolist())
+    ulp = float(np.finfo(dtype).eps)
+    reach = 0.5 * edges * (1 + 4 * ulp) + 4 * ulp * float(np.abs(center).max())
     return LightSample(
         to_light=to_light,
         intensity=intensity,

@@ -10,23 +10,29 @@ and triangles.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 from test_aggregate import normalize, random_scene
 
 from raytracer import tree
-from raytracer.aggregate import Aggregate
-from raytracer.lightbuffer import LONG_LIST, LightBuffer, ParallelBuffer
+from raytracer.aggregate import Aggregate, shapes_of
+from raytracer.cull import Walls
+from raytracer.dense import Dense
+from raytracer.hits import NO_HIT
+from raytracer.lightbuffer import GROW, LONG_LIST, LightBuffer, ParallelBuffer
+from raytracer.lights import area, area_offsets
 from raytracer.rays import Rays, ShadowBatch
 from raytracer.shapes import spheres
 from raytracer.shapes.mesh_set import TriangleSet
 from raytracer.tree import MAX_BUFFERS, Tree
 from raytracer.vecmath import cube_cell
+from raytracer.world import MaterialTable
 
 CASES = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -366,3 +372,340 @@ def test_directional_rays_from_one_point_are_answered_without_a_parallel_buffer(
     assert np.array_equal(got, expected)
     per_ray = ShadowBatch(np.repeat(o, 5, axis=1), d, 0.0, t, light_direction=w)
     assert np.array_equal(fast.intersect_any(per_ray), expected)
+
+
+# --------------------------------------------------------------------------------------
+# Area lights (issue 14): rays from a square's sample points, one buffer at its centre
+#
+# An area light's shadow rays leave from its sample points, anywhere on its square; each
+# accelerator builds one light buffer at the square's centre with every bounding sphere
+# grown by the square's half diagonal R (``ShadowBatch.light_radius``). The claim: a ray
+# from a point within R of the centre that meets a primitive, moved to the centre along
+# its own direction, passes within R of where it met it, so it meets the grown sphere at
+# the same distance through the cell of the same direction, and the buffer lists every
+# primitive a ray from any sample point can meet.
+
+AREA_CASES = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Transmission coefficients of the materials of the transparent worlds.
+CLEAR = (0.0, 0.3, 0.6, 1.0)
+# A course-style wall: a radius-1e5 sphere whose top passes 2 below the origin.
+WALL = np.hstack([1e5 * np.eye(3), [[0.0], [-1e5 - 2.0], [0.0]]])
+
+
+def cloud_world(rng, spheres, triangles, *, wall=False, clear=False):
+    """Spheres and ellipsoids (:func:`random_scene`: radii 0.03 to 1, within 3 of the origin),
+    then ``triangles`` triangles about as big among them, and with ``wall`` the
+    :data:`WALL` sphere; one opaque material, or with ``clear`` the four of :data:`CLEAR`
+    drawn at random."""
+    maps = random_scene(rng, spheres, 0.4, (-1.5, 0.0), (-1.0, 0.5), 0.1).reshape(-1, 3, 4)
+    if wall:
+        maps = np.concatenate([maps, WALL[None]])
+    shapes = list(make_world(maps).shapes) if len(maps) else []
+    if triangles:
+        corners = (
+            rng.normal(size=(triangles, 1, 3)) * 1.5 + rng.normal(size=(triangles, 3, 3)) * 0.4
+        )
+        shapes.append(TriangleSet(corners, np.zeros(triangles, dtype=np.intp)))
+    kinds = len(CLEAR) if clear else 1
+    shapes = [replace(s, material=rng.integers(0, kinds, s.count)) for s in shapes]
+    zeros = np.zeros(kinds)
+    materials = MaterialTable(
+        tuple(f"m{k}" for k in range(kinds)),
+        np.ones((kinds, 3)),
+        *[zeros] * 6,
+        np.array(CLEAR[:kinds]),
+        zeros,
+    )
+    return replace(make_world(np.zeros((0, 3, 4))), shapes=tuple(shapes), materials=materials)
+
+
+def random_square(rng, world, where):
+    """An area light's square ``(centre (3,), u (3,), v (3,))``: tilted at random, sides
+    from 0.01 to about 6, a third of them sheared (an instance's matrix may shear them).
+
+    ``where``: ``"far"`` from the primitives, ``"amid"`` them, or ``"cuts"`` one: its
+    centre inside the bounding sphere of a primitive (not a wall) or on its surface, or a
+    little off the wall's top, so that the square cuts through the primitive."""
+    side = 10.0 ** rng.uniform(-2, 0.8, 2)
+    frame = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    u, v = frame[:, 0] * side[0], frame[:, 1] * side[1]
+    if rng.random() < 0.3:
+        v = v + rng.uniform(-0.9, 0.9) * frame[:, 0] * side[1]
+    if where == "far":
+        centre = normalize(rng.normal(size=(3, 1)))[:, 0] * rng.uniform(5, 12)
+    elif where == "amid":
+        centre = rng.normal(size=3) * 1.5
+    else:
+        centres, radii = bounding_spheres(world)
+        small = np.flatnonzero(radii < 1e3)
+        if not small.size or (rng.random() < 0.2 and len(small) < len(radii)):
+            centre = np.array([*rng.normal(size=2), -2.0 + rng.uniform(-0.3, 0.3)])[[0, 2, 1]]
+        else:
+            k = rng.choice(small)
+            off = normalize(rng.normal(size=(3, 1)))[:, 0] * radii[k] * rng.choice([0.0, 0.5, 1.0])
+            centre = centres[:, k] + off
+    return centre, u, v
+
+
+def half_diagonal(u, v):
+    """The radius round the centre of a square (or parallelogram) of edges u, v that holds it."""
+    return 0.5 * float(max(np.linalg.norm(u + v), np.linalg.norm(u - v)))
+
+
+def bounding_spheres(world):
+    """Every primitive's bounding sphere, ``(3, P)`` centres and ``(P,)`` radii."""
+    spheres = [shape.bounding_spheres() for shape in shapes_of(world)]
+    return np.hstack([c for c, _ in spheres]), np.concatenate([r for _, r in spheres])
+
+
+def area_segments(rng, world, centre, u, v, n):
+    """``n`` shadow segments from points of the square (its corners, its edges, the cell
+    centres of a grid, anywhere on it), ``(origin, direction, t_min, t_max, exclude)``:
+
+    * a third the integrator's way, to points on the primitives (what rays from a random
+      eye hit, with that primitive as ``exclude`` for half of them), ending short of the
+      target (as the integrator's do), at it, or before or beyond it;
+    * a third to points anywhere, ending at them;
+    * a third aimed at a primitive's bounding sphere, at its centre or near its rim (grazing
+      what a ray from the centre, the buffer's viewpoint, would see), ending just past the
+      first hit: these fail when a sphere is grown too little, in its cone of directions
+      or in the distance before which it is listed as not reached.
+    """
+    ab = rng.uniform(-0.5, 0.5, (2, n))
+    ab[:, : n // 4] = rng.choice([-0.5, 0.5], (2, n // 4))
+    ab[0, n // 4 : n // 3] = rng.choice([-0.5, 0.5], n // 3 - n // 4)
+    g = int(rng.choice([2, 4, 16]))
+    ab[:, n // 3 : n // 2] = area_offsets(g * g)[:, rng.integers(g * g, size=n // 2 - n // 3)]
+    origin = centre[:, None] + ab[0] * u[:, None] + ab[1] * v[:, None]
+    origin = origin[:, rng.permutation(n)]
+    brute = Aggregate(world, accelerate=False)
+    kind = np.arange(n) % 3
+    # Targets on the primitives, as seen from an eye, and anywhere.
+    eye = rng.normal(size=(3, 1)) * 4
+    view = normalize(rng.normal(size=(3, n)) * 1.5 - eye)
+    hits = brute.intersect_closest(Rays(eye, view))
+    on = np.isfinite(hits.t) & (kind == 0)
+    target = np.where(on, eye + np.where(on, hits.t, 0.0) * view, rng.normal(size=(3, n)) * 2.5)
+    # Aimed at a sphere: its centre, or a point near its rim.
+    centres, radii = bounding_spheres(world)
+    k = rng.integers(len(radii), size=n)
+    rim = normalize(rng.normal(size=(3, n))) * radii[k] * rng.choice([0.0, 0.9, 1.0, 1.1], n)
+    target = np.where(kind == 2, centres[:, k] + rim, target)
+    distance = np.linalg.norm(target - origin, axis=0)
+    keep = distance > 0
+    origin, target, distance, kind = origin[:, keep], target[:, keep], distance[keep], kind[keep]
+    direction = (target - origin) / distance
+    m = len(distance)
+    first = brute.intersect_closest(Rays(origin, direction)).t
+    end = np.select(
+        [kind == 1, rng.random(m) < 0.4, rng.random(m) < 0.5],
+        [distance, distance * (1 - 1e-9), distance],
+        distance * rng.uniform(0.2, 3, m),
+    )
+    just_past = np.isfinite(first) & (kind == 2)
+    end = np.where(just_past, first * (1 + 10.0 ** rng.uniform(-6, -2, m)), end)
+    t_min = np.where(rng.random(m) < 0.5, 0.0, 1e-9 * distance)
+    exclude = np.where(on[keep] & (rng.random(m) < 0.5), hits.prim[keep], NO_HIT)
+    return origin, direction, t_min, end, exclude
+
+
+def looks_up_buffers(part) -> bool:
+    """Whether a part answers area lights' shadow rays through a light buffer."""
+    if isinstance(part, Tree):
+        return True
+    if isinstance(part, Dense):
+        return len(part.shape.ids) > 1
+    assert isinstance(part, Walls)
+    return part.rest is not None and len(part.rest.ids) > 1
+
+
+def assert_area_shadows_match(world, segments, centre, radius, mt=None):
+    """The segments as an area light's shadow rays (from its sample points, ``light_position``
+    its centre, ``light_radius`` the ``radius`` round it), with and without ``exclude``,
+    through every accelerator (``accelerate`` True and None) equal brute force given no
+    light: ``intersect_any``, or with ``mt`` ``transmittance``. Every part that can use a
+    buffer and that an unblocked ray reaches looked this light's buffer up.
+
+    Returns ``(part kind, buffer)`` for each buffer the parts used (None where one did not
+    pay), and the brute-force answers."""
+    origin, direction, t_min, t_max, exclude = segments
+    light = centre[:, None].astype(origin.dtype)
+    key = (True, light.tobytes(), radius)
+    brute = Aggregate(world, accelerate=False)
+    used, answers = [], []
+    for ignored in (exclude, None):
+        plain = ShadowBatch(origin, direction, t_min, t_max, exclude=ignored)
+        expected = brute.intersect_any(plain) if mt is None else brute.transmittance(plain, mt)
+        answers.append(expected)
+        for accelerate in (True, None):
+            aggregate = Aggregate(world, accelerate=accelerate)
+            batch = replace(plain, light_position=light, light_radius=radius)
+            if mt is None:
+                got, parts = aggregate.intersect_any(batch), aggregate.parts
+            else:
+                got, opaque = aggregate.transmittance(batch, mt), aggregate.by_opacity(mt)[0]
+                parts = [] if opaque is None else opaque.parts
+            np.testing.assert_array_equal(
+                got, expected, err_msg=f"accelerate={accelerate}, exclude={ignored is not None}"
+            )
+            unblocked = (~expected if mt is None else expected > 0).any()
+            for part in filter(looks_up_buffers, parts):
+                assert key in part.buffers or not unblocked, f"{type(part).__name__} skipped it"
+                if key in part.buffers:
+                    used.append((type(part).__name__, part.buffers[key]))
+    return used, answers
+
+
+@AREA_CASES
+@given(
+    spheres=st.integers(2, 60),
+    triangles=st.sampled_from([0, 3, 12, 40]),
+    wall=st.booleans(),
+    where=st.sampled_from(["far", "amid", "cuts"]),
+    dtype=st.sampled_from([np.float64, np.float32]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_area_light_shadows_through_the_grown_buffer_equal_brute_force(
+    spheres, triangles, wall, where, dtype, seed
+):
+    """Dense shapes of a few primitives and trees, spheres, ellipsoids and triangles, with
+    and without a wall; squares far, amid and cutting through a primitive."""
+    rng = np.random.default_rng(seed)
+    world = cloud_world(rng, spheres, triangles, wall=wall)
+    centre, u, v = random_square(rng, world, where)
+    segments = area_segments(rng, world, centre, u, v, 600)
+    world = world.astype(dtype)
+    segments = tuple(np.asarray(a, dtype=dtype) if a.dtype.kind == "f" else a for a in segments)
+    # In float32 the sample points round off the square: R holds them as they are (the
+    # renderer's own radius is checked below, test_every_sample_point_lies_within_reach).
+    held = np.linalg.norm(segments[0] - centre.astype(dtype)[:, None].astype(float), axis=0)
+    assert_area_shadows_match(world, segments, centre, max(half_diagonal(u, v), held.max()))
+
+
+@AREA_CASES
+@given(
+    spheres=st.integers(2, 40),
+    triangles=st.sampled_from([0, 12]),
+    where=st.sampled_from(["far", "amid", "cuts"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_area_light_transmittance_through_the_grown_buffer_equals_brute_force(
+    spheres, triangles, where, seed
+):
+    rng = np.random.default_rng(seed)
+    world = cloud_world(rng, spheres, triangles, clear=True)
+    centre, u, v = random_square(rng, world, where)
+    segments = area_segments(rng, world, centre, u, v, 400)
+    assert_area_shadows_match(world, segments, centre, half_diagonal(u, v), world.materials.mt)
+
+
+def test_area_light_buffers_are_built_and_used():
+    """The properties above are not vacuous: in scenes like theirs, light buffers are built
+    (not just looked up) for dense shapes and for trees, and some rays are blocked, some
+    not, some only dimmed."""
+    built = Counter()
+    answers = []
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        clear = seed % 4 == 0
+        world = cloud_world(rng, [6, 14, 40][seed % 3], [0, 12][seed % 2], clear=clear)
+        centre, u, v = random_square(rng, world, ["far", "amid", "cuts"][seed % 3])
+        segments = area_segments(rng, world, centre, u, v, 300)
+        mt = world.materials.mt if clear else None
+        used, got = assert_area_shadows_match(world, segments, centre, half_diagonal(u, v), mt)
+        answers.append(np.concatenate(got))
+        for kind, buffer in used:
+            built[kind] += isinstance(buffer, LightBuffer)
+    answers = np.concatenate(answers).astype(float)
+    assert built["Dense"] >= 4 and built["Tree"] >= 4, built
+    assert (answers == 0).any() and (answers == 1).any() and ((answers > 0) & (answers < 1)).any()
+
+
+# The renderer's own radius: every sample point ``lights.area`` makes lies within the
+# ``reach`` it gives the shadow rays (the buffers' margins, GROW of the coordinates, absorb
+# rounding far below them, as everywhere in lightbuffer.py).
+
+
+@AREA_CASES
+@given(
+    kind=st.sampled_from(["square", "oblong", "sheared", "segment", "collinear"]),
+    coordinates=st.floats(-1, 3),
+    side=st.floats(-6, 1),
+    samples=st.sampled_from([4, 9, 16, 256]),
+    jitter=st.sampled_from(["centres", "random", "extremes"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+@example(kind="segment", coordinates=3.0, side=0.0, samples=4, jitter="extremes", seed=3)
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_every_sample_point_lies_within_reach(
+    dtype, kind, coordinates, side, samples, jitter, seed
+):
+    """Squares, oblongs, sheared ones, segments (an instance scaled to zero along one edge,
+    (S 1 1 0)) and parallelograms with both edges along one line; sides from 1e-6 to 10 at
+    coordinates up to 1e3; samples at the cell centres, jittered anywhere in their cells or
+    to the cells' very edges (jitter 0 and just below 1): the square's corners."""
+    rng = np.random.default_rng(seed)
+    centre = rng.normal(size=3) * 10.0**coordinates
+    frame = np.linalg.qr(rng.normal(size=(3, 3)))[0] * 10.0**side
+    u, v = (
+        frame[:, 0],
+        {
+            "square": frame[:, 1],
+            "oblong": frame[:, 1] * rng.uniform(0.01, 1),
+            "sheared": frame[:, 1] + rng.uniform(-0.9, 0.9) * frame[:, 0],
+            "segment": np.zeros(3),
+            "collinear": frame[:, 0] * rng.uniform(-1, 1),
+        }[kind],
+    )
+    m = 7
+    offsets = {
+        "centres": None,
+        "random": rng.random((2, samples, m)),
+        "extremes": rng.choice([0.0, 1 - 2**-53], (2, samples, m)),
+    }[jitter]
+    points = (rng.normal(size=(3, m)) * 3).astype(dtype)
+    light = area(centre, u, v, np.ones(3), 1.0, 0.0, points, samples, offsets)
+    held = np.linalg.norm(light.position.astype(float) - light.center.astype(float), axis=0)
+    margin = GROW * max(1.0, float(np.abs(light.center).max()))
+    assert held.max() <= light.reach + margin, (
+        f"a sample point {held.max() - light.reach:.3g} beyond reach {light.reach:.6g} "
+        f"(margin {margin:.3g})"
+    )
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_corner_sample_of_a_segment_light_sees_the_sphere_ahead_of_it(dtype):
+    """A minimal case of the property above, through the shadow query: a light scaled to
+    zero along one edge at about 1000 from the origin, its corner sample (jitter just below
+    1), a unit sphere 2 ahead of it straight away from the centre, and a shadow ray that
+    ends just past its near side. Brute force finds the sphere; so must the buffer."""
+    c = np.array([966.0131, 986.0562, 805.0256])
+    u = np.array([-0.9152254, 0.5706183, 1.2367555])
+    points = np.zeros((3, 1), dtype=dtype)
+    light = area(c, u, np.zeros(3), np.ones(3), 0.0, 0.0, points, 4, np.full((2, 4, 1), 1 - 2**-30))
+    corner = int(np.argmax(np.linalg.norm(light.position - light.center, axis=0)))
+    origin = light.position[:, corner : corner + 1]
+    away = normalize(origin.astype(float) - light.center.astype(float))
+    sphere = origin.astype(float) + 2 * away
+    # and a second sphere far off, so that the dense shape has a buffer (more than one)
+    world = make_world(
+        np.stack([np.hstack([np.eye(3), sphere]), np.hstack([np.eye(3), np.zeros((3, 1))])]),
+        dtype=dtype,
+    )
+    direction = normalize(sphere - origin.astype(float)).astype(dtype)
+    brute = Aggregate(world, accelerate=False)
+    t_hit = brute.intersect_closest(Rays(origin, direction)).t
+    t_max = (t_hit + 1e-6).astype(dtype)
+    expected = brute.intersect_any(ShadowBatch(origin, direction, dtype(0), t_max))
+    assert expected.all()
+    batch = ShadowBatch(
+        origin,
+        direction,
+        dtype(0),
+        t_max,
+        light_position=light.center,
+        light_radius=light.reach,
+    )
+    for accelerate in (None, True):
+        got = Aggregate(world, accelerate=accelerate).intersect_any(batch)
+        assert np.array_equal(got, expected), f"accelerate={accelerate}: the sphere was missed"
