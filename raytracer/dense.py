@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer.lightbuffer import MAX_BUFFERS, cached_buffer
 from raytracer.rays import Rays, ShadowBatch
 from raytracer.shapes.base import Shape
+from raytracer.vecmath import columns
 
 
 @dataclass(frozen=True)
@@ -49,12 +51,10 @@ def any_hit(shape: Shape, rays: ShadowBatch, buffers: OrderedDict | None = None)
     Shadow rays of an area light start at many points: the dense test then loses
     the shortcut a shared origin gives the kernels, so where a cache of
     ``buffers`` is given and the shape has several primitives, a light buffer
-    round the light (:func:`raytracer.tree.cached_buffer`) picks the few each
+    round the light (:func:`raytracer.lightbuffer.cached_buffer`) picks the few each
     ray may meet instead.
     """
     if buffers is not None and rays.light_radius > 0 and len(shape.ids) > 1:
-        from raytracer.tree import MAX_BUFFERS, cached_buffer, pairs_blocked
-
         buffer = cached_buffer(buffers, shape, rays, MAX_BUFFERS)
         if buffer is not None:
             t_min, t_max = rays.segments()
@@ -141,3 +141,19 @@ def first_minimum(t: NDArray) -> tuple[NDArray, NDArray]:
         np.copyto(nearest, t[k], where=nearer)
         row[nearer] = k
     return nearest, row
+
+
+def pairs_blocked(shape: Shape, rays: ShadowBatch, ray: NDArray, prim: NDArray) -> NDArray:
+    """``(N,) bool``: which rays of a batch some of their (ray, primitive) tests block."""
+    if rays.exclude is not None:
+        wanted = shape.ids[prim] != rays.exclude[ray]
+        ray, prim = ray[wanted], prim[wanted]
+    t_min, t_max = rays.segments()
+    blocked = np.zeros(rays.size, dtype=bool)
+    for tests in chunks(len(ray), 1, shape):
+        r, p = ray[tests], prim[tests]
+        t = shape.intersect_pairs(
+            p, rays.origins_of(r), columns(rays.direction, r), t_min[r], t_max[r]
+        )
+        blocked[r[np.isfinite(t)]] = True
+    return blocked

@@ -28,11 +28,18 @@ its rays go to the tree.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.vecmath import CUBE_UV, cube_cell, ranges
+
+if TYPE_CHECKING:
+    from collections import OrderedDict
+
+    from raytracer.rays import ShadowBatch
+    from raytracer.shapes.base import Shape
 
 CELLS = 32
 # Cells along a side of a parallel buffer's grid.
@@ -49,6 +56,9 @@ LONG_LIST = 4
 # are, so most would go to the tree anyway (in a cloud of spheres, 84-99% of
 # the entries; in a room lit from inside a helix of spheres, 11%).
 MAX_MEAN_LIST = 8.0
+# Light buffers kept per shape: the least recently used goes beyond this many
+# (a render asks for one per light, so only scenes with more lights rebuild).
+MAX_BUFFERS = 32
 MAX_LONG_SHARE = 0.5
 # Margins: the bounding spheres grow by this fraction of the scene's size, and
 # the cones by this angle (radians); both far above any rounding here.
@@ -376,3 +386,33 @@ class ParallelBuffer:
             self.near.take(entry) < depth + t_max.take(ray)
         )
         return ray[keep], self.prim.take(entry[keep]), rest
+
+
+def cached_buffer(cache: OrderedDict, shape: Shape, rays: ShadowBatch, most: int):
+    """The light buffer of ``shape`` for a batch's light, from ``cache`` (at most ``most``).
+
+    Point lights' rays share their origin, the light; an area light's rays start
+    anywhere within ``light_radius`` of its centre, and a buffer at the centre
+    whose spheres are grown by that radius lists, in the cell of a direction,
+    whatever a ray along it from any of those points can meet. A directional
+    light's parallel buffer finds cells from each ray's own origin.
+    """
+    if rays.light_position is not None and (rays.shared_origin or rays.light_radius > 0):
+        key = (True, rays.light_position.tobytes(), rays.light_radius)
+    elif rays.light_direction is not None and not rays.shared_origin:
+        key = (False, rays.light_direction.tobytes())
+    else:
+        return None
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    center, radius = shape.bounding_spheres()
+    spheres = (center, radius + rays.light_radius if rays.light_radius else radius)
+    if key[0]:
+        buffer = LightBuffer.build(rays.light_position[:, 0], *spheres)
+    else:
+        buffer = ParallelBuffer.build(rays.light_direction, *spheres)
+    cache[key] = buffer
+    if len(cache) > most:
+        cache.popitem(last=False)
+    return buffer

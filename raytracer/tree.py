@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer import accel
-from raytracer.dense import Nearest, chunks
-from raytracer.lightbuffer import LightBuffer, ParallelBuffer
+from raytracer.dense import Nearest, chunks, pairs_blocked
+from raytracer.lightbuffer import MAX_BUFFERS, LightBuffer, ParallelBuffer, cached_buffer
 from raytracer.rays import Rays, ShadowBatch
 from raytracer.shapes.base import Shape
 from raytracer.vecmath import columns
@@ -29,9 +29,6 @@ from raytracer.vecmath import columns
 # Rays from one point are sorted by direction for the BVH from this many on
 # (fewer hardly fill a packet).
 SORT_MIN = 64
-# Light buffers kept per tree: the least recently used goes beyond this many
-# (a render asks for one per light, so only scenes with more lights rebuild).
-MAX_BUFFERS = 32
 
 
 @dataclass(frozen=True)
@@ -139,49 +136,3 @@ def expand(bvh: accel.BVH, ray: NDArray, leaf: NDArray) -> tuple[NDArray, NDArra
     prims = bvh.leaf_prims[leaf]  # (P, W), padded with -1
     real = prims >= 0
     return np.broadcast_to(ray[:, None], prims.shape)[real], prims[real]
-
-
-def pairs_blocked(shape: Shape, rays: ShadowBatch, ray: NDArray, prim: NDArray) -> NDArray:
-    """``(N,) bool``: which rays of a batch some of their (ray, primitive) tests block."""
-    if rays.exclude is not None:
-        wanted = shape.ids[prim] != rays.exclude[ray]
-        ray, prim = ray[wanted], prim[wanted]
-    t_min, t_max = rays.segments()
-    blocked = np.zeros(rays.size, dtype=bool)
-    for tests in chunks(len(ray), 1, shape):
-        r, p = ray[tests], prim[tests]
-        t = shape.intersect_pairs(
-            p, rays.origins_of(r), columns(rays.direction, r), t_min[r], t_max[r]
-        )
-        blocked[r[np.isfinite(t)]] = True
-    return blocked
-
-
-def cached_buffer(cache: OrderedDict, shape: Shape, rays: ShadowBatch, most: int):
-    """The light buffer of ``shape`` for a batch's light, from ``cache`` (at most ``most``).
-
-    Point lights' rays share their origin, the light; an area light's rays start
-    anywhere within ``light_radius`` of its centre, and a buffer at the centre
-    whose spheres are grown by that radius lists, in the cell of a direction,
-    whatever a ray along it from any of those points can meet. A directional
-    light's parallel buffer finds cells from each ray's own origin.
-    """
-    if rays.light_position is not None and (rays.shared_origin or rays.light_radius > 0):
-        key = (True, rays.light_position.tobytes(), rays.light_radius)
-    elif rays.light_direction is not None and not rays.shared_origin:
-        key = (False, rays.light_direction.tobytes())
-    else:
-        return None
-    if key in cache:
-        cache.move_to_end(key)
-        return cache[key]
-    center, radius = shape.bounding_spheres()
-    spheres = (center, radius + rays.light_radius if rays.light_radius else radius)
-    if key[0]:
-        buffer = LightBuffer.build(rays.light_position[:, 0], *spheres)
-    else:
-        buffer = ParallelBuffer.build(rays.light_direction, *spheres)
-    cache[key] = buffer
-    if len(cache) > most:
-        cache.popitem(last=False)
-    return buffer
