@@ -46,6 +46,8 @@ Simplifications, on purpose:
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 from dataclasses import dataclass
 
@@ -200,6 +202,13 @@ def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material) -> _Mesh:
 # adds its own): definition type -> place(definition, world matrix, material) -> a
 # surface with ``nearest`` and ``normal`` as _Ball's.
 SURFACES: dict = {}
+
+# The kinds of SPEC.md section 9, each re-derived in a module of its own
+# (tests/reference_<kind>.py) that maps its definition type to its place function.
+KIND_MODULES = ("cylinder", "cone", "lens", "quadric", "torus", "superquadric")
+for _kind in KIND_MODULES:
+    if importlib.util.find_spec(f"reference_{_kind}") is not None:
+        SURFACES.update(importlib.import_module(f"reference_{_kind}").SURFACES)
 
 
 @dataclass

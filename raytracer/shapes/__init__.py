@@ -15,7 +15,9 @@ Global primitive ids number the world's kinds in registration order: spheres
 first (in world order), then triangles, then any plugin kinds.
 """
 
-from raytracer.shapes import mesh_set, registry, sphere_set
+from raytracer.shapes import registry  # isort: skip
+from raytracer.shapes import sphere_set  # isort: skip
+from raytracer.shapes import mesh_set  # isort: skip
 from raytracer.shapes.base import Shape, ShapeSet, Surface
 
 __all__ = ["Shape", "ShapeSet", "Surface", "mesh_set", "registry", "sphere_set"]

@@ -33,7 +33,16 @@ RESERVED_COMMANDS = frozenset({"Material", "Light", "Camera", "G", "Render"})
 # The built-in kinds, in the order they number their primitives (whatever order
 # their modules happen to be imported in); other kinds follow in the order they
 # were registered.
-BUILT_IN = ("sphere", "triangle")
+BUILT_IN = (
+    "sphere",
+    "triangle",
+    "cylinder",
+    "cone",
+    "lens",
+    "quadric",
+    "torus",
+    "superquadric",
+)
 
 
 @dataclass(frozen=True)
