@@ -83,6 +83,12 @@ class Aggregate:
                 for shape in shapes
                 if np.isin(shape.ids, only).any()
             ]
+        # Convex primitives (the built-in ones all are) let shadow rays skip the
+        # primitive they leave from (SurfaceHits.alone); None: every one is.
+        convex = np.ones(self.count, dtype=bool)
+        for shape in shapes:
+            convex[shape.ids] = shape.convex
+        self.convex = None if convex.all() else convex
         parts: list = []
         for shape in shapes:
             size = len(shape.ids)
@@ -283,6 +289,7 @@ class Aggregate:
             outward=outward,
             band=band,
             view=rays.direction,
+            convex=None if self.convex is None else self.convex[hits.prim],
         )
 
 

@@ -70,6 +70,9 @@ class SurfaceHits:
         :class:`raytracer.shapes.base.Surface`).
     view : (3, N) float
         Unit direction of the incoming ray.
+    convex : (N,) bool or None
+        Whether each hit primitive is convex (:class:`raytracer.shapes.base.Shape`);
+        None when every primitive of the world is.
     """
 
     t: NDArray
@@ -81,11 +84,26 @@ class SurfaceHits:
     outward: NDArray
     band: NDArray
     view: NDArray
+    convex: NDArray | None = None
 
     @property
     def size(self) -> int:
         """Number of hits."""
         return self.t.size
+
+    def alone(self) -> NDArray:
+        """Whether a segment leaving each hit outwards meets its primitive nowhere else.
+
+        True on the outside of a convex primitive: shadow rays may then leave the
+        primitive out. From inside, or on a primitive that is not convex (a torus),
+        the segment may cross the primitive again, and that crossing counts.
+
+        Returns
+        -------
+        (N,) bool
+        """
+        outside = self.outward > 0
+        return outside if self.convex is None else outside & self.convex
 
     def spawn(
         self, direction: NDArray, idx: NDArray | None = None, *, same_side: bool = False

@@ -280,17 +280,17 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
     towards the light, to any distance. Point light: from the light towards the
     hit (occlusion is symmetric, and a shared origin makes the rays of a tile a
     narrow cone, which the BVH traverses as a few packets), leaving out the
-    primitive the hit is on where the hit is on its outside (convex: the segment
-    meets it at the hit alone; from inside, it crosses the primitive again on
-    its way out, and that crossing counts). Area light: the same from each sample
-    point, entries being (hit, sample) pairs. Either way, hits within the point's
-    error band are the surface it sits on, or another surface through the same
-    point (the seams of the course's wall spheres), not occluders
-    (docs/contract.md section 3).
+    primitive the hit is on where the hit is on the outside of a convex one (the
+    segment meets it at the hit alone: :meth:`SurfaceHits.alone`; from inside,
+    or on a torus, it may cross the primitive again, and that crossing counts).
+    Area light: the same from each sample point, entries being (hit, sample)
+    pairs. Either way, hits within the point's error band are the surface it
+    sits on, or another surface through the same point (the seams of the
+    course's wall spheres), not occluders (docs/contract.md section 3).
     """
     if light.block is not None:
         hit = light.block.start + lit % (light.block.stop - light.block.start)
-        band, outward, prim = at.band[hit], at.outward[hit], at.prim[hit]
+        band, alone, prim = at.band[hit], at.alone()[hit], at.prim[hit]
         return ShadowBatch(
             pick(light.position, lit),
             -pick(light.to_light, lit),
@@ -298,7 +298,7 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
             pick(light.distance, lit) - 2 * band,
             light_position=light.center,
             light_radius=light.reach,
-            exclude=np.where(outward > 0, prim, NO_HIT),
+            exclude=np.where(alone, prim, NO_HIT),
         )
     band = pick(at.band, lit)
     if light.position is None:
@@ -316,7 +316,7 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
         pick(light.margin, lit),
         pick(light.distance, lit) - 2 * band,
         light_position=light.position,
-        exclude=np.where(pick(at.outward, lit) > 0, pick(at.prim, lit), NO_HIT),
+        exclude=np.where(pick(at.alone(), lit), pick(at.prim, lit), NO_HIT),
     )
 
 

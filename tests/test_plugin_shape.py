@@ -108,6 +108,7 @@ class Discs:
     inverse: NDArray  # (P, 3, 4) object_from_world
     chunk_elements: ClassVar[int] = 1 << 14
     exact_spheres: ClassVar[bool] = False
+    convex: ClassVar[bool] = True
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         return disc_bounds(self.world)

@@ -74,12 +74,18 @@ class Shape(Protocol):
         Whether :meth:`bounding_spheres` are the primitives themselves (round
         spheres): shadow queries may then cull huge ones by their tangent planes
         (:mod:`raytracer.cull`).
+    convex : bool or (P,) bool
+        Whether each primitive is convex (every line meets its surface at most
+        twice, or along a segment of a face): a shadow ray leaving it outwards
+        cannot meet it again, so it is left out of that ray's query. A torus is
+        not; a triangle is (it is flat).
     """
 
     ids: NDArray
     material: NDArray
     chunk_elements: ClassVar[int]
     exact_spheres: ClassVar[bool]
+    convex: bool | NDArray
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Axis-aligned boxes ``(lo, hi)``, each ``(P, 3)``, for the BVH."""

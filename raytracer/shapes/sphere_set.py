@@ -118,6 +118,7 @@ class RoundSpheres:
     band: NDArray = field(init=False)
     chunk_elements: ClassVar[int] = 1 << 15
     exact_spheres: ClassVar[bool] = True
+    convex: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "band", spheres.band(self.center, self.radius))
@@ -180,6 +181,7 @@ class Ellipsoids:
     # the quadric's terms keep more temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 14
     exact_spheres: ClassVar[bool] = False
+    convex: ClassVar[bool] = True
 
     @classmethod
     def of(cls, ids, world_from_object, object_from_world, material) -> Ellipsoids:

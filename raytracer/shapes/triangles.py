@@ -620,6 +620,7 @@ class TriangleShapes:
     # coordinates and edge functions keep more temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 14
     exact_spheres: ClassVar[bool] = False
+    convex: ClassVar[bool] = True
 
     @classmethod
     def from_world(cls, triangles: TriangleSet, first_id: int) -> TriangleShapes:
