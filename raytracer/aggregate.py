@@ -38,6 +38,7 @@ from raytracer import accel, vecmath
 from raytracer.cull import Walls, wall_spheres
 from raytracer.dense import Dense, Nearest
 from raytracer.hits import Hits, SurfaceHits
+from raytracer.penumbra import Blockers
 from raytracer.rays import Rays, ShadowBatch
 from raytracer.shapes.base import Shape
 from raytracer.tree import Tree
@@ -76,6 +77,7 @@ class Aggregate:
         self._world, self._accelerate = world, accelerate
         # Built on the first transmittance query: (opaque, transparent) aggregates.
         self._by_opacity: tuple[Aggregate | None, Aggregate | None] | None = None
+        self._blockers: dict[bool, Blockers] = {}
         shapes = shapes_of(world)
         if only is not None:
             shapes = [
@@ -217,6 +219,30 @@ class Aggregate:
             live, batch = live[crossed], batch.take(crossed)
             t_min, t_max = hits.t[crossed] + 2 * band, t_max[crossed]
         return passed
+
+    def blockers(self, mt: NDArray | None = None) -> Blockers:
+        """Every primitive as a sphere, for :func:`raytracer.penumbra.classify` (cached).
+
+        Parameters
+        ----------
+        mt : (K,) float or None
+            Transparency of each material, where shadows pass through
+            transparent surfaces (only opaque round spheres may then block a
+            whole light); None where every surface is opaque.
+        """
+        key = mt is None
+        if key not in self._blockers:
+            center = np.zeros((3, self.count))
+            radius = np.full(self.count, -np.inf)
+            solid = np.zeros(self.count, dtype=bool)
+            for part in self.parts:
+                ids = part.shape.ids
+                center[:, ids], radius[ids] = part.shape.bounding_spheres()
+                solid[ids] = part.shape.exact_spheres
+            if mt is not None:
+                solid &= mt[self.material] == 0
+            self._blockers[key] = Blockers(center, radius, solid)
+        return self._blockers[key]
 
     def by_opacity(self, mt: NDArray) -> tuple[Aggregate | None, Aggregate | None]:
         """The opaque and the transparent primitives as aggregates of their own (None: none).

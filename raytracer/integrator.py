@@ -24,7 +24,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import film, lights, sampling, shading, vecmath
+from raytracer import film, lights, penumbra, sampling, shading, vecmath
 from raytracer.aggregate import Aggregate
 from raytracer.camera import Tile, camera_rays
 from raytracer.hits import NO_HIT, SurfaceHits
@@ -188,14 +188,18 @@ def _shade(
         if not lit.size:
             continue
         with stats.timer("shadow"):
-            shadow = _shadow_rays(at, light, lit)
-            if plan.transparent_shadows:
-                passed = aggregate.transmittance(shadow, m.mt)
-                through = passed > 0
-                visible, passed = lit[through], passed[through]
-            else:
-                visible, passed = lit[~aggregate.intersect_any(shadow)], None
-        stats.count("shadow", lit.size, light=kind)
+            traced, seen = lit, None
+            if block is not None and not plan.exhaustive:
+                traced, seen = _penumbra(aggregate, plan, m, at, light, lit)
+            visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced)
+            if seen is not None and seen.size:
+                # Pairs are shaded by index (_add_area_light): no need to sort.
+                visible = np.concatenate([seen, visible])
+                if passed is not None:
+                    passed = np.concatenate([np.ones(seen.size, passed.dtype), passed])
+        stats.count("shadow", traced.size, light=kind)
+        if traced.size < lit.size:
+            stats.decided(lit.size - traced.size, light=kind)
         if plan.exhaustive:
             keep = contributes[visible]
             visible = visible[keep]
@@ -273,6 +277,48 @@ def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArra
     return np.stack(offsets).reshape(2, samples, m)
 
 
+def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
+    """Which entries ``lit`` of a light see it, and how much of it passes (None: all).
+
+    Returns
+    -------
+    visible : (V,) intp
+        The entries whose shadow ray reaches the light.
+    passed : (V,) float or None
+        The share of the light that reaches them through transparent surfaces
+        (None with opaque shadows).
+    """
+    if not lit.size:
+        return lit, None if not plan.transparent_shadows else np.ones(0)
+    shadow = _shadow_rays(at, light, lit)
+    if plan.transparent_shadows:
+        passed = aggregate.transmittance(shadow, m.mt)
+        through = passed > 0
+        return lit[through], passed[through]
+    return lit[~aggregate.intersect_any(shadow)], None
+
+
+def _penumbra(aggregate, plan, m, at, light, lit: NDArray) -> tuple[NDArray, NDArray]:
+    """An area light's (sample, hit) pairs split by :func:`raytracer.penumbra.classify`.
+
+    Returns
+    -------
+    traced : (T,) intp
+        The pairs of ``lit`` at hits in a penumbra, whose shadow rays are traced.
+    seen : (S,) intp
+        The pairs at hits that see the whole light (those in its umbra are
+        dropped: they see none of it).
+    """
+    block = light.block
+    blockers = aggregate.blockers(m.mt if plan.transparent_shadows else None)
+    exclude = np.where(at.alone()[block], at.prim[block], NO_HIT)
+    whole, none = penumbra.classify(
+        blockers, at.point[:, block], at.band[block], exclude, light.center, light.reach
+    )
+    hit = lit % (block.stop - block.start)
+    return lit[~(whole[hit] | none[hit])], lit[whole[hit]]
+
+
 def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> ShadowBatch:
     """The shadow ray between each hit in ``lit`` and the light.
 
@@ -291,10 +337,11 @@ def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> Sh
     if light.block is not None:
         hit = light.block.start + lit % (light.block.stop - light.block.start)
         band, alone, prim = at.band[hit], at.alone()[hit], at.prim[hit]
+        origin, margin = lights.area_origins(light, lit, at.point[:, light.block])
         return ShadowBatch(
-            pick(light.position, lit),
+            origin,
             -pick(light.to_light, lit),
-            pick(light.margin, lit),
+            margin,
             pick(light.distance, lit) - 2 * band,
             light_position=light.center,
             light_radius=light.reach,
@@ -345,33 +392,36 @@ def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms
 def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms) -> None:
     """Add an area light's terms, summed over its samples, at a block of hits.
 
-    The terms are worked out for every (sample, hit) pair of the block as
-    ``(3, N, M)`` arrays, with the hit's material and geometry broadcast along
-    the samples and the intensity zero for pairs in shadow, then summed over
-    the samples: no gathers and no scatter-adds per pair.
+    Every sample has the same colour, so each term is that colour times a sum
+    over the samples of scalars (falloff, shadow, cosine), worked out for every
+    (sample, hit) pair of the block as ``(N, M)`` arrays with the hit's material
+    and geometry broadcast along the samples: no gathers and no scatter-adds
+    per pair, and the colour channels enter once per hit, not once per pair.
     """
     diffuse, specular = terms
     block, n = light.block, light.samples
     weight = np.zeros(cos_nl.shape, dtype=light.distance.dtype)
     weight[visible] = 1.0 if passed is None else passed
-    intensity = (light.intensity * weight).reshape(3, n, -1)
+    if light.attenuation is not None:
+        weight *= light.attenuation
+    weight = weight.reshape(n, -1)
+    cos_nl = cos_nl.reshape(n, -1)
     idx = mat[block]
-    c = color[:, block][:, None, :]
+    c = color[:, block]
     if plan.diffuse:
-        term = shading.lambert(c, cos_nl.reshape(n, -1), ml=m.ml[idx], intensity=intensity)
-        diffuse[:, block] += term.sum(axis=1)
-    if plan.specular:
-        term = shading.specular(
-            c,
-            at.normal[:, block][:, None, :],
-            light.to_light.reshape(3, n, -1),
-            at.view[:, block][:, None, :],
-            ms=m.ms[idx],
-            msm=m.msm[idx],
-            msp=m.msp[idx],
-            intensity=intensity,
+        lambertian = (weight * np.clip(cos_nl, 0.0, 1.0)).sum(axis=0)
+        diffuse[:, block] += shading.lambert(c, 1.0, ml=m.ml[idx], intensity=light.intensity) * (
+            lambertian
         )
-        specular[:, block] += term.sum(axis=1)
+    if plan.specular:
+        normal, view = at.normal[:, block], at.view[:, block]
+        to_view = vecmath.dot(light.to_light.reshape(3, n, -1), view[:, None, :])
+        shape = shading.highlight_of_cosines(
+            cos_nl, to_view, vecmath.dot(normal, view), msp=m.msp[idx]
+        )
+        highlight = (weight * shape).sum(axis=0)
+        term = shading.specular_color(c, msm=m.msm[idx]) * light.intensity
+        specular[:, block] += m.ms[idx] * term * highlight
 
 
 def _add(v: NDArray, idx: NDArray, values: NDArray) -> None:

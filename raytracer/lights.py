@@ -64,6 +64,13 @@ class LightSample:
         a sphere round the centre that holds every sample point (light buffers
         built there serve every sample).
     reach : float
+    attenuation : (N,) float or None
+        For an area light, each pair's falloff factor: pair k's intensity is
+        ``intensity * attenuation[k]``, ``intensity`` being one sample's colour
+        ``(3, 1)`` (None: no falloff). An area light's ``position`` is then its
+        samples ``(3, S, 1)`` (or ``(3, S, M)`` jittered, one per pair), and its
+        shadow rays' start and margin come from :func:`area_origins`, for the
+        pairs whose rays are traced.
     """
 
     to_light: NDArray
@@ -75,6 +82,7 @@ class LightSample:
     samples: int = 1
     center: NDArray | None = None
     reach: float = 0.0
+    attenuation: NDArray | None = None
 
 
 def _attenuation(base: NDArray, falloff: float) -> NDArray:
@@ -200,7 +208,8 @@ def area(
     -------
     LightSample
         Over the ``P = N M`` pairs, sample-major (entry ``s M + m`` is sample s
-        seen from point m), with ``position`` each pair's sample point.
+        seen from point m), with ``attenuation`` per pair and ``position`` the
+        sample points (see :class:`LightSample`).
     """
     dtype = points.dtype
     m, n = points.shape[1], samples
@@ -213,13 +222,7 @@ def area(
     sample = center + grid[0] * u + grid[1] * v  # (3, N, 1), or (3, N, M) jittered
     to_light, dist = vecmath.safe_normalize((sample - points[:, None, :]).reshape(3, -1))
     share = np.asarray(color, dtype=dtype)[:, None] / n
-    if falloff == 0:
-        intensity = np.broadcast_to(share, to_light.shape)
-    else:
-        intensity = share * _attenuation(dist + deaddistance, falloff)
-    sample = np.broadcast_to(sample, (3, n, m)).reshape(3, -1)
-    eps = float(np.finfo(dtype).eps) / 2
-    scale = np.abs(sample).max(axis=0) + np.tile(np.abs(points).max(axis=0), n) + dist
+    attenuation = None if falloff == 0 else _attenuation(dist + deaddistance, falloff)
     # Half the square's diagonal bounds every sample's distance from the centre;
     # grown by the rounding of the sample points' coordinates, so that a light
     # buffer built for this reach holds them in float32 too. math.hypot, not
@@ -229,12 +232,44 @@ def area(
     reach = 0.5 * edges * (1 + 4 * ulp) + 4 * ulp * float(np.abs(center).max())
     return LightSample(
         to_light=to_light,
-        intensity=intensity,
+        intensity=share,
         distance=dist,
         position=sample,
-        margin=SHADOW_MARGIN_ULPS * eps * scale,
         block=slice(0, m) if block is None else block,
         samples=n,
         center=center[:, :, 0],
         reach=reach,
+        attenuation=attenuation,
     )
+
+
+def area_origins(light: LightSample, entries: NDArray, points: NDArray) -> tuple[NDArray, NDArray]:
+    """Where the shadow rays of an area light's pairs ``entries`` start, and their margins.
+
+    Parameters
+    ----------
+    light : LightSample
+        Made by :func:`area`.
+    entries : (E,) intp
+        Pair indices (``s M + m``: sample s seen from point m of the block).
+    points : (3, M) float
+        The block's shading points.
+
+    Returns
+    -------
+    position : (3, E) float
+        Each pair's sample point.
+    margin : (E,) float
+        How far from it the pair's shadow ray starts: ``SHADOW_MARGIN_ULPS``
+        units of rounding of the coordinates involved, as for a point light.
+    """
+    m = points.shape[1]
+    sample = light.position
+    if sample.shape[2] == 1:
+        position = sample[:, entries // m, 0]
+    else:
+        position = sample.reshape(3, -1)[:, entries]
+    eps = float(np.finfo(points.dtype).eps) / 2
+    near = np.abs(points).max(axis=0)[entries % m]
+    scale = np.abs(position).max(axis=0) + near + light.distance[entries]
+    return position, SHADOW_MARGIN_ULPS * eps * scale

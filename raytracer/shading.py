@@ -127,6 +127,39 @@ def highlight(normal: NDArray, to_light: NDArray, view: NDArray, *, msp: NDArray
         return np.power(cosine, msp)
 
 
+def highlight_of_cosines(
+    cos_nl: NDArray, cos_lu: NDArray, cos_nu: NDArray, *, msp: NDArray
+) -> NDArray:
+    """:func:`highlight` from the three cosines, without forming ``r``.
+
+    Since ``r = 2 (l.n) n - l``, ``-r.u = l.u - 2 (n.l) (n.u)``: for many light
+    directions seen from one point (an area light's samples) that is one dot
+    product per direction instead of a mirrored vector and a dot product.
+
+    Parameters
+    ----------
+    cos_nl, cos_lu : (...) float
+        ``n.l`` and ``l.u`` for each light direction l.
+    cos_nu : (...) float
+        ``n.u``, broadcast against them.
+    msp : (...) float
+        The exponent.
+
+    Returns
+    -------
+    (...) float in [0, 1]
+
+    Examples
+    --------
+    >>> n, l, u = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.0, 0.8]), np.array([0.6, 0.0, -0.8])
+    >>> float(highlight_of_cosines(n @ l, l @ u, n @ u, msp=np.array(1.0)).round(12))
+    1.0
+    """
+    cosine = np.clip(cos_lu - 2.0 * cos_nl * cos_nu, 0.0, 1.0)
+    with np.errstate(under="ignore"):
+        return np.power(cosine, msp)
+
+
 def specular(
     color: NDArray,
     normal: NDArray,

@@ -22,12 +22,19 @@ class Stats:
     seconds: Counter = field(default_factory=Counter)
     # Shadow rays again, by the kind of light they serve (directional, point, area).
     shadow_by_light: Counter = field(default_factory=Counter)
+    # Shadows settled without a ray, by light kind: an area light's (sample, hit)
+    # pairs at hits that see all of the light or none of it (raytracer.penumbra).
+    decided_by_light: Counter = field(default_factory=Counter)
 
     def count(self, kind: str, n: int, *, light: str | None = None) -> None:
         """Add ``n`` rays of ``kind`` (one of :data:`RAY_KINDS`); shadow rays name their light."""
         self.rays[kind] += int(n)
         if light is not None:
             self.shadow_by_light[light] += int(n)
+
+    def decided(self, n: int, *, light: str) -> None:
+        """Add ``n`` shadows of a ``light`` kind settled without tracing a ray."""
+        self.decided_by_light[light] += int(n)
 
     @contextmanager
     def timer(self, name: str):
@@ -43,6 +50,7 @@ class Stats:
         self.rays.update(other.rays)
         self.seconds.update(other.seconds)
         self.shadow_by_light.update(other.shadow_by_light)
+        self.decided_by_light.update(other.decided_by_light)
 
     @property
     def total_rays(self) -> int:
@@ -59,6 +67,9 @@ class Stats:
         out["rays"]["total"] = self.total_rays
         out["shadow_rays_by_light"] = {
             k: int(self.shadow_by_light.get(k, 0)) for k in ("directional", "point", "area")
+        }
+        out["shadows_decided_without_rays"] = {
+            k: int(self.decided_by_light.get(k, 0)) for k in ("area",)
         }
         if wall is not None:
             out["seconds"]["total"] = round(wall, 6)

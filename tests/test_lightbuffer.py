@@ -665,12 +665,17 @@ def test_every_sample_point_lies_within_reach(
     }[jitter]
     points = (rng.normal(size=(3, m)) * 3).astype(dtype)
     light = area(centre, u, v, np.ones(3), 1.0, 0.0, points, samples, offsets)
-    held = np.linalg.norm(light.position.astype(float) - light.center.astype(float), axis=0)
+    held = np.linalg.norm(samples_of(light).astype(float) - light.center.astype(float), axis=0)
     margin = GROW * max(1.0, float(np.abs(light.center).max()))
     assert held.max() <= light.reach + margin, (
         f"a sample point {held.max() - light.reach:.3g} beyond reach {light.reach:.6g} "
         f"(margin {margin:.3g})"
     )
+
+
+def samples_of(light) -> np.ndarray:
+    """An area light's sample points, ``(3, S)`` or ``(3, S M)`` jittered."""
+    return light.position.reshape(3, -1)
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
@@ -683,8 +688,8 @@ def test_a_corner_sample_of_a_segment_light_sees_the_sphere_ahead_of_it(dtype):
     u = np.array([-0.9152254, 0.5706183, 1.2367555])
     points = np.zeros((3, 1), dtype=dtype)
     light = area(c, u, np.zeros(3), np.ones(3), 0.0, 0.0, points, 4, np.full((2, 4, 1), 1 - 2**-30))
-    corner = int(np.argmax(np.linalg.norm(light.position - light.center, axis=0)))
-    origin = light.position[:, corner : corner + 1]
+    corner = int(np.argmax(np.linalg.norm(samples_of(light) - light.center, axis=0)))
+    origin = samples_of(light)[:, corner : corner + 1]
     away = normalize(origin.astype(float) - light.center.astype(float))
     sphere = origin.astype(float) + 2 * away
     # and a second sphere far off, so that the dense shape has a buffer (more than one)

@@ -370,8 +370,10 @@ def test_a_tiny_square_is_the_point_light(falloff, dead, samples):
     point = strict_render(scene_text(point=True, falloff=falloff, dead=dead), True)
     check_finite(area.image)
     np.testing.assert_allclose(area.image, point.image, rtol=0, atol=1e-6)
-    # It was sampled as a square (not taken for a point): N shadow rays per lit point.
-    assert area.stats.shadow_by_light["area"] > (samples - 1) * point.stats.shadow_by_light["point"]
+    # It was sampled as a square (not taken for a point): N shadows per lit point, each
+    # traced or settled for the whole light at once (raytracer.penumbra).
+    settled = area.stats.shadow_by_light["area"] + area.stats.decided_by_light["area"]
+    assert settled > (samples - 1) * point.stats.shadow_by_light["point"]
     assert point.stats.shadow_by_light["point"] > 0
 
 
