@@ -8,16 +8,41 @@
   :func:`~raytracer.shapes.registry.register`);
 * one module per kind: :mod:`~raytracer.shapes.sphere_set` (``Sphere``, with the
   kernels in :mod:`~raytracer.shapes.spheres` and
-  :mod:`~raytracer.shapes.ellipsoids`) and :mod:`~raytracer.shapes.mesh_set`
-  (``Include``, with the kernel in :mod:`~raytracer.shapes.triangles`).
+  :mod:`~raytracer.shapes.ellipsoids`), :mod:`~raytracer.shapes.mesh_set`
+  (``Include``, with the kernel in :mod:`~raytracer.shapes.triangles`), and the
+  kinds of docs/contract.md section 9: :mod:`~raytracer.shapes.cylinder` and
+  :mod:`~raytracer.shapes.cone` (sharing :mod:`~raytracer.shapes.axial`),
+  :mod:`~raytracer.shapes.lens`, :mod:`~raytracer.shapes.quadric`,
+  :mod:`~raytracer.shapes.torus` and :mod:`~raytracer.shapes.superquadric`,
+  each with its kernel in a ``*_kernel`` module.
 
-Global primitive ids number the world's kinds in registration order: spheres
-first (in world order), then triangles, then any plugin kinds.
+Global primitive ids number the world's kinds in the order of
+:data:`~raytracer.shapes.registry.BUILT_IN` (spheres first, in world order, then
+triangles, then the section 9 kinds), then any plugin kinds.
 """
 
 from raytracer.shapes import registry  # isort: skip
 from raytracer.shapes import sphere_set  # isort: skip
 from raytracer.shapes import mesh_set  # isort: skip
+from raytracer.shapes import cylinder  # isort: skip
+from raytracer.shapes import cone  # isort: skip
+from raytracer.shapes import torus  # isort: skip
+from raytracer.shapes import lens  # isort: skip
+from raytracer.shapes import quadric  # isort: skip
+from raytracer.shapes import superquadric  # isort: skip
 from raytracer.shapes.base import Shape, ShapeSet, Surface
 
-__all__ = ["Shape", "ShapeSet", "Surface", "mesh_set", "registry", "sphere_set"]
+__all__ = [
+    "Shape",
+    "ShapeSet",
+    "Surface",
+    "cone",
+    "cylinder",
+    "lens",
+    "mesh_set",
+    "quadric",
+    "registry",
+    "sphere_set",
+    "superquadric",
+    "torus",
+]
