@@ -2,15 +2,13 @@
 
 The format follows the file name's extension (docs/contract.md section 4). Files are
 written to a temporary file beside the target and renamed over it only when
-complete, so a failed or interrupted render never leaves a half-written file
-and never clobbers an existing one.
+complete (:class:`raytracer.outputs.Outputs`), so a failed or interrupted render
+never leaves a half-written file and never clobbers an existing one.
 """
 
 from __future__ import annotations
 
-import os
 import struct
-import tempfile
 import warnings
 import zlib
 from pathlib import Path
@@ -20,6 +18,7 @@ from numpy.typing import NDArray
 
 from raytracer.errors import RenderWarning
 from raytracer.film import to_8bit
+from raytracer.outputs import Outputs
 
 FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
 
@@ -55,41 +54,39 @@ def prepare_writer(path: str | Path) -> None:
     iio.imwrite(io.BytesIO(), np.zeros((1, 1, 3), np.uint8), extension=Path(path).suffix.lower())
 
 
-def write_image(path: str | Path, image: NDArray) -> None:
+def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = None) -> None:
     """Write an ``(H, W, 3)`` linear-colour image, atomically.
 
     Parameters
     ----------
     path : str or Path
         Ends in ``.png``, ``.jpg``/``.jpeg``, ``.ppm`` (8-bit, no gamma) or ``.npy``
-        (float32, not clipped, row 0 at the top).
+        (float32, not clipped, row 0 at the top). A symbolic link is written
+        through: the file it leads to is replaced.
     image : (H, W, 3) float
+    outputs : Outputs or None
+        Stage the file there, to be renamed into place with the others at its
+        :meth:`~raytracer.outputs.Outputs.commit`; None writes it now.
     """
     fmt = check_output_path(path)
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
-    try:
-        # mkstemp makes the file private (0600); give it the mode any new file gets.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            if fmt == "NPY":
-                np.save(f, _as_float32(image))
-            elif fmt == "PNG":
-                f.write(png_bytes(to_8bit(image)))
-            elif fmt == "PPM":
-                rgb = to_8bit(image)
-                f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
-            else:
-                import imageio.v3 as iio  # only for JPEG, which needs an encoder
+    if outputs is None:
+        with Outputs() as single:
+            write_image(path, image, outputs=single)
+            single.commit()
+        return
+    with outputs.open(path) as f:
+        if fmt == "NPY":
+            np.save(f, _as_float32(image))
+        elif fmt == "PNG":
+            f.write(png_bytes(to_8bit(image)))
+        elif fmt == "PPM":
+            rgb = to_8bit(image)
+            f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
+        else:
+            import imageio.v3 as iio  # only for JPEG, which needs an encoder
 
-                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
 
 
 def png_bytes(rgb: NDArray) -> bytes:

@@ -157,13 +157,17 @@ def _shade(
     m = world.materials
     mat = at.material
     color = m.color.take(mat, axis=0).T
+    if world.textures is not None:
+        # Textured materials take C from their image at each hit (docs/textures.md).
+        with stats.timer("texture"):
+            color = world.textures.colors(world, at, color)
     zeros = np.zeros_like(at.point, dtype=np.float64)
     ambient, diffuse, specular = zeros, zeros.copy(), zeros.copy()
     if plan.ambient:
         with stats.timer("shade"):
             light = world.lights.ambient[:, None]
             ambient = shading.ambient(color, ma=m.ma[mat], ambient_light=light)
-    if not (plan.directional or plan.point or plan.area):
+    if not (plan.directional or plan.point or plan.area or plan.spot):
         return ambient, diffuse, specular
 
     # Only hits that some light term can brighten get shadow rays.
@@ -243,6 +247,20 @@ def _lights_seen_from(world, plan, settings, at, stats):
                 at.point,
             )
         yield "point", light
+    for i in plan.spot:
+        # A point light whose intensity carries the cone factor; its shadow rays are
+        # a point light's (from the light, same accelerators and light buffers).
+        with stats.timer("shade"):
+            light = lights.spot(
+                L.spot_position[i],
+                L.spot_axis[i],
+                L.spot_color[i],
+                L.spot_falloff[i],
+                L.spot_deaddistance[i],
+                L.spot_exponent[i],
+                at.point,
+            )
+        yield "spot", light
     n = settings.light_samples
     for i in plan.area:
         position, u, v = L.area_position[i], L.area_u[i], L.area_v[i]

@@ -6,7 +6,10 @@ light ``l``, the intensity ``I`` there, and how far a shadow ray must look
 
 * directional: ``l = -direction``, ``I = colour``, shadow rays to any distance;
 * point: ``l = (L - p) / dist``, ``I = colour / (dist + deaddistance)^falloff``,
-  shadow rays up to the light but not onto it.
+  shadow rays up to the light but not onto it;
+* spot (docs/contract.md section 10): a point light whose ``I`` is scaled by
+  ``cos(theta)^x`` where ``cos(theta) > 0`` and is 0 elsewhere, theta the angle
+  between its axis and the direction from the light to the point.
 
 Shadow rays of a directional light leave the surface from an origin moved off it
 by the hit point's error band (:meth:`raytracer.hits.SurfaceHits.spawn`); that,
@@ -16,7 +19,7 @@ not a fixed epsilon, is what keeps them from hitting the surface they leave.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -152,6 +155,65 @@ def point(
     return LightSample(
         to_light=to_light, intensity=intensity, distance=dist, position=light, margin=margin
     )
+
+
+def spot(
+    position: NDArray,
+    axis: NDArray,
+    color: NDArray,
+    falloff: float,
+    deaddistance: float,
+    exponent: float,
+    points: NDArray,
+) -> LightSample:
+    """A spot light at ``position (3,)`` aimed along unit ``axis (3,)``, seen from ``points``.
+
+    Parameters
+    ----------
+    position, axis, color : (3,) float
+    falloff, deaddistance : float
+    exponent : float
+        ``angularfalloff`` x >= 0.
+    points : (3, N) float
+
+    Returns
+    -------
+    LightSample
+        :func:`point`'s, with the intensity scaled by the cone factor
+        ``max(cos theta, 0)^x``, and ``to_light`` zero where the factor is 0.
+
+    Notes
+    -----
+    ``cos theta = axis . (p - L) / dist = -axis . l``. Outside the cone (``cos theta
+    <= 0``, or a factor that underflows to 0) the light sends nothing: ``l`` is
+    made zero there, as at the light itself, so ``n.l = 0`` and those points get
+    no shadow ray and no term, by the same rule as any light (no separate test
+    in the integrator). The cosine, a dot product of unit vectors, may round
+    above 1; it is clamped so that a large x cannot make the factor exceed 1
+    (docs/robustness.md HC15). ``x = 0`` gives 1 over the whole half-space in
+    front (``cos^0 = 1``).
+
+    Examples
+    --------
+    >>> pts = np.array([[0.0, 3.0, 0.0], [0.0, 0.0, 0.0], [-2.0, -4.0, 1.0]])
+    >>> s = spot(np.zeros(3), np.array([0.0, 0.0, -1.0]), np.ones(3), 0.0, 0.0, 2.0, pts)
+    >>> s.intensity[0].round(12).tolist()  # on the axis, cos 0.8 off it, behind the light
+    [1.0, 0.64, 0.0]
+    >>> s.to_light[:, 2].tolist()
+    [0.0, 0.0, 0.0]
+    """
+    sample = point(position, color, falloff, deaddistance, points)
+    to_light = sample.to_light
+    axis = np.asarray(axis, dtype=points.dtype)[:, None]
+    cos = -vecmath.dot(axis, to_light)
+    front = cos > 0
+    # The base is 1 behind the light, so that no x makes the discarded power invalid.
+    base = np.where(front, np.minimum(cos, 1), 1)
+    factor = np.where(front, np.power(base, exponent), 0).astype(points.dtype)
+    dark = factor == 0
+    if dark.any():
+        to_light = np.where(dark, 0, to_light).astype(points.dtype)
+    return replace(sample, to_light=to_light, intensity=sample.intensity * factor)
 
 
 def area_offsets(samples: int) -> NDArray:

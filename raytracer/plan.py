@@ -7,9 +7,10 @@ exactly zero, so skipping never changes the image:
 * ``ambient``: some material has ``ma > 0`` and the ambient light is not black;
 * ``diffuse`` / ``specular``: some material has ``ml > 0`` / ``ms > 0`` and there
   is a directional or point light that is not black;
-* ``directional`` / ``point`` / ``area`` light passes (with their shadow rays):
-  lights of that kind that are not black exist, and some material has ``ml > 0``
-  or ``ms > 0``;
+* ``directional`` / ``point`` / ``area`` / ``spot`` light passes (with their
+  shadow rays): lights of that kind that are not black exist, and some material
+  has ``ml > 0`` or ``ms > 0``; a spot light's cone factor is worked out in its
+  own pass only, so a scene without spot lights never computes one;
 * ``transmission``: a pass of transmitted rays, where some material has
   ``mt > 0`` (and the settings do not turn transmission off);
 * ``transparent_shadows``: shadow rays measure what transparent surfaces let
@@ -46,7 +47,7 @@ class Plan:
     ----------
     ambient, diffuse, specular : bool
         Whether the term is computed at all (see the module docstring).
-    directional, point, area : tuple of int
+    directional, point, area, spot : tuple of int
         The lights of each kind that get a pass (black lights are dropped).
     depth : int
         Bounce limit in effect (0: no bounce pass).
@@ -62,6 +63,7 @@ class Plan:
     point: tuple[int, ...]
     depth: int
     area: tuple[int, ...] = ()
+    spot: tuple[int, ...] = ()
     transmission: bool = False
     transparent_shadows: bool = False
     exhaustive: bool = False
@@ -74,7 +76,7 @@ class Plan:
             value = getattr(self, f.name)
             if f.name in ("depth", "exhaustive"):
                 continue
-            if f.name in ("directional", "point", "area"):
+            if f.name in ("directional", "point", "area", "spot"):
                 if value:
                     names.append(f"{f.name}_lights")
                     names.append(f"{f.name}_shadows")
@@ -88,6 +90,8 @@ class Plan:
         lights = (
             f"{len(self.directional)} directional, {len(self.point)} point, {len(self.area)} area"
         )
+        if self.spot:  # the kind only students' Berkeley files have: named when there
+            lights += f", {len(self.spot)} spot"
         return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
 
 
@@ -126,6 +130,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
     )
     point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
     area = tuple(int(i) for i in np.flatnonzero(np.any(lights.area_color != 0, axis=1)))
+    spot = tuple(int(i) for i in np.flatnonzero(np.any(lights.spot_color != 0, axis=1)))
     transparent = settings.transmission and has_geometry and some(m.mt)
     if settings.exhaustive:
         return Plan(
@@ -135,16 +140,18 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
             directional=tuple(range(len(lights.directional_color))),
             point=tuple(range(len(lights.point_color))),
             area=tuple(range(len(lights.area_color))),
+            spot=tuple(range(len(lights.spot_color))),
             depth=depth,
             transmission=settings.transmission and depth > 0,
             transparent_shadows=transparent,
             exhaustive=True,
         )
-    diffuse = some(m.ml) and bool(directional or point or area)
-    specular = some(m.ms) and bool(directional or point or area)
+    diffuse = some(m.ml) and bool(directional or point or area or spot)
+    specular = some(m.ms) and bool(directional or point or area or spot)
     lit = has_geometry and (diffuse or specular)
     point = point if lit else ()
     area = area if lit else ()
+    spot = spot if lit else ()
     transmission = transparent and depth > 0
     bounce = has_geometry and depth > 0 and (some(m.mr) or transmission)
     return Plan(
@@ -154,6 +161,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         directional=directional if lit else (),
         point=point,
         area=area,
+        spot=spot,
         depth=depth if bounce else 0,
         transmission=transmission,
         transparent_shadows=transparent and lit,

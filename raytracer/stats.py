@@ -20,7 +20,7 @@ class Stats:
 
     rays: Counter = field(default_factory=Counter)
     seconds: Counter = field(default_factory=Counter)
-    # Shadow rays again, by the kind of light they serve (directional, point, area).
+    # Shadow rays again, by the kind of light they serve (directional, point, area, spot).
     shadow_by_light: Counter = field(default_factory=Counter)
     # Shadows settled without a ray, by light kind: an area light's (sample, hit)
     # pairs at hits that see all of the light or none of it (raytracer.penumbra).
@@ -66,7 +66,7 @@ class Stats:
         }
         out["rays"]["total"] = self.total_rays
         out["shadow_rays_by_light"] = {
-            k: int(self.shadow_by_light.get(k, 0)) for k in ("directional", "point", "area")
+            k: int(self.shadow_by_light.get(k, 0)) for k in ("directional", "point", "area", "spot")
         }
         out["shadows_decided_without_rays"] = {
             k: int(self.decided_by_light.get(k, 0)) for k in ("area",)

@@ -43,22 +43,37 @@ def rotate(degrees: float, axis: Iterable[float]) -> Matrix:
     degrees : float
         The angle; positive turns counter-clockwise when the axis points at you.
     axis : sequence of 3 floats
-        Any non-zero vector; it is normalised here.
+        Any finite non-zero vector, however large or small its components; it is
+        normalised here.
+
+    Raises
+    ------
+    ValueError
+        The axis is zero or not finite.
 
     Notes
     -----
     Rodrigues' formula, ``R = cos(a) I + sin(a) [k]x + (1 - cos(a)) k k^T``.
 
+    The axis is first scaled by a power of two that brings its largest
+    component near 1, so its squared length neither overflows (an axis of 1e200)
+    nor underflows to zero (1e-200). Scaling by a power of two is exact, so for
+    every axis whose squared length was already representable the unit axis,
+    and the matrix, are bit for bit what they were without it.
+
     Examples
     --------
     >>> np.round(rotate(90, (0, 0, 1)) @ [1, 0, 0, 1], 12).tolist()
     [0.0, 1.0, 0.0, 1.0]
+    >>> bool(np.array_equal(rotate(30, (1e-200, 0, 0)), rotate(30, (1, 0, 0))))
+    True
     """
     k = np.asarray(axis, dtype=np.float64)
-    length = np.linalg.norm(k)
-    if not length > 0:
-        raise ValueError("rotation axis is zero")
-    k = k / length
+    largest = np.max(np.abs(k))
+    if not (largest > 0 and np.isfinite(largest)):
+        raise ValueError("rotation axis is zero" if largest == 0 else "rotation axis is not finite")
+    k = np.ldexp(k, -np.frexp(largest)[1])  # largest component now in [0.5, 1)
+    k = k / np.linalg.norm(k)
     angle = np.deg2rad(degrees)
     c, s = np.cos(angle), np.sin(angle)
     cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])

@@ -1,4 +1,4 @@
-"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3 and 5-8.
+"""A deliberately simple, scalar reference implementation of SPEC.md sections 1-3, 5-8 and 10.
 
 This module is a test oracle: an independent second reading of the rendering contract,
 to be compared with the vectorised renderer. It uses the project's scene *parser* and
@@ -39,8 +39,23 @@ Simplifications, on purpose:
   shadow ray. A light of side 0 or with N = 1 becomes the single point light at its
   centre with the whole colour, so that it equals a point light exactly (not only up to
   the rounding of N times colour/N). Jitter is not covered.
-* Spot lights (the Berkeley dialect's type 2) contribute nothing; the primitives of
-  section 9 are not covered (a plug-in kind can register its own, see :data:`SURFACES`).
+* Spot lights (SPEC.md section 10, the Berkeley dialect's type 2) are point lights at
+  M(origin) whose colour at p is scaled by ``cos(theta)^x`` (``x`` the angularfalloff),
+  cos theta the cosine between the unit axis M(0,0,-1)/|M(0,0,-1)| and (p - light)/dist,
+  where it is positive, and 0 elsewhere; they shadow as point lights do. The primitives of
+  section 9 are covered by their own modules (``reference_<kind>.py``, when present); a
+  plug-in kind can register its own, see :data:`SURFACES`.
+* A mesh written in the scene file (a student's ``(TRI ...)``, a ``Mesh`` with
+  ``corners``) is placed like an OBJ's triangles, from its corners.
+* Textures (docs/textures.md), for spheres and meshes only: the image is read with
+  imageio (8-bit over 255, alpha dropped, grey to three channels) and looked up one hit
+  at a time, bilinearly between the texel centres ``((i + 0.5) / W, 1 - (j + 0.5) / H)``
+  (row j from the top), wrapping in both directions. A sphere's ``(u, v)`` is
+  ``(0.5 + atan2(x, z) / 2 pi, 0.5 + asin(y) / pi)`` of the unit direction to the hit in
+  its own frame; a triangle's is its corners' ``vt`` weighted by the hit's barycentrics,
+  found as ratios of cross products. A corner without ``vt``, and any other kind, takes
+  the image's mean colour. A ``MatMesh`` group is placed as one mesh per material of its
+  faces (ties between equal distances then go to the material first in the palette).
 * No jitter: samples sit on the regular k x k grid of SPEC.md section 2.
 """
 
@@ -158,6 +173,21 @@ class _Mesh:
     normals: np.ndarray  # unit (e1 x e2), the geometric face normals
     twice_area: np.ndarray  # |e1 x e2|, (F,)
     material: Material
+    uv: np.ndarray | None = None  # (F, 3 corners, 2) vt coordinates, NaN where absent
+
+    def texcoord(self, p: np.ndarray, index: int) -> tuple[float, float] | None:
+        """The corners' ``vt`` weighted by the barycentrics of ``p`` on triangle ``index``."""
+        if self.uv is None:
+            return None
+        # p - v0 = b1 e1 + b2 e2; crossing with e2 (or e1) leaves one term along the normal.
+        w = p - self.v0[index]
+        n, area = self.normals[index], float(self.twice_area[index])
+        b1 = float(np.cross(w, self.e2[index]) @ n) / area
+        b2 = float(np.cross(self.e1[index], w) @ n) / area
+        uv = (1.0 - b1 - b2) * self.uv[index, 0] + b1 * self.uv[index, 1] + b2 * self.uv[index, 2]
+        if not np.isfinite(uv).all():
+            return None
+        return float(uv[0]), float(uv[1])
 
     def nearest(self, origin, u, tmin, tmax) -> tuple[float, int] | None:
         """The first hit ``(t, triangle)`` of a unit-direction ray with ``tmin < t < tmax``."""
@@ -184,10 +214,26 @@ class _Mesh:
         return self.normals[index]
 
 
-def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material) -> _Mesh:
-    """Map a mesh's vertices by the affine part of ``m`` and keep its proper triangles."""
-    obj = read_obj(mesh.path)
-    corners = obj.vertices[obj.faces] @ m[:3, :3].T + m[:3, 3]  # (F, 3 corners, 3)
+def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material, obj=None, faces=None) -> _Mesh:
+    """Map a mesh's vertices by the affine part of ``m`` and keep its proper triangles.
+
+    ``obj`` is the mesh as read (default: read here), ``faces`` which of its triangles to
+    place (default: all).
+    """
+    written = getattr(mesh, "corners", None)
+    uv = None
+    if written is not None:  # (TRI ...): the triangles' corners, in the file
+        triangles = np.array(written, dtype=float).reshape(-1, 3, 3)
+    else:
+        if obj is None:
+            obj = read_obj(mesh.path, texcoords=getattr(material, "texture", None) is not None)
+        index = obj.faces if faces is None else obj.faces[faces]
+        triangles = obj.vertices[index]
+        if getattr(obj, "texcoords", None) is not None:
+            corner = obj.face_texcoords if faces is None else obj.face_texcoords[faces]
+            table = np.vstack([obj.texcoords, [[math.nan, math.nan]]])  # -1: the NaN row
+            uv = table[corner]
+    corners = triangles @ m[:3, :3].T + m[:3, 3]  # (F, 3 corners, 3)
     v0 = corners[:, 0]
     e1, e2 = corners[:, 1] - v0, corners[:, 2] - v0
     cross = np.cross(e1, e2)
@@ -195,7 +241,82 @@ def _place_mesh(mesh: Mesh, m: np.ndarray, material: Material) -> _Mesh:
     # |e1 x e2| = |e1| |e2| sin(angle at v0): drop zero-area triangles and slivers.
     keep = twice_area > _FLAT * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
     normals = cross[keep] / twice_area[keep, None]
-    return _Mesh(v0[keep], e1[keep], e2[keep], normals, twice_area[keep], material)
+    return _Mesh(
+        v0[keep],
+        e1[keep],
+        e2[keep],
+        normals,
+        twice_area[keep],
+        material,
+        None if uv is None else uv[keep],
+    )
+
+
+def _place_meshes(mesh: Mesh, m: np.ndarray, defs) -> list[_Mesh]:
+    """A mesh's placed triangles: one :class:`_Mesh`, or one per material of a MatMesh group."""
+    palette = getattr(mesh, "palette", ())
+    if not palette:
+        return [_place_mesh(mesh, m, defs[mesh.material])]
+    obj = mesh.source  # the group's triangles, as the scene read them
+    return [
+        _place_mesh(mesh, m, defs[palette[k]], obj, np.flatnonzero(obj.face_material == k))
+        for k in range(len(palette))
+        if (obj.face_material == k).any()
+    ]
+
+
+_IMAGES: dict = {}
+
+
+def _image(path) -> np.ndarray:
+    """A texture file as ``(H, W, 3)`` float64 in [0, 1], read once per path."""
+    key = str(path)
+    if key not in _IMAGES:
+        import imageio.v3 as iio
+
+        data = np.asarray(iio.imread(path))
+        if data.ndim == 2:
+            data = data[:, :, None]
+        data = np.repeat(data[:, :, :1], 3, axis=2) if data.shape[2] < 3 else data[:, :, :3]
+        scale = float(np.iinfo(data.dtype).max) if data.dtype.kind in "ui" else 1.0
+        _IMAGES[key] = data.astype(float) / scale
+    return _IMAGES[key]
+
+
+def _texel(image: np.ndarray, u: float, v: float) -> np.ndarray:
+    """Bilinear lookup at ``(u, v)``, one hit: the four texel centres round it, wrapped."""
+    height, width = image.shape[:2]
+    x = u * width - 0.5  # column, counting texel centres from 0
+    y = (1.0 - v) * height - 0.5  # row from the top: v = 1 is row 0
+    i, j = math.floor(x), math.floor(y)
+    fx, fy = x - i, y - j
+    total = np.zeros(3)
+    weights = {(0, 0): (1 - fx) * (1 - fy), (1, 0): fx * (1 - fy)}
+    weights.update({(0, 1): (1 - fx) * fy, (1, 1): fx * fy})
+    for (di, dj), weight in weights.items():
+        total += weight * image[(j + dj) % height, (i + di) % width]
+    return total
+
+
+def _object_colour(surface, p: np.ndarray, index: int) -> np.ndarray:
+    """The colour C at a hit: the material's, or its texture's (SPEC.md section 3's C)."""
+    mat = surface.material
+    path = getattr(mat, "texture", None)
+    if path is None:
+        return np.array(mat.color, dtype=float)
+    image = _image(path)
+    uv = None
+    if isinstance(surface, _Ball):
+        # The unit sphere's frame: u from atan2 about +y (u = 1/2 towards +z), v from latitude.
+        q = surface.inverse @ (p - surface.offset)
+        x, y, z = q / np.linalg.norm(q)
+        latitude = math.asin(max(-1.0, min(1.0, y)))
+        uv = (0.5 + math.atan2(x, z) / (2 * math.pi), 0.5 + latitude / math.pi)
+    elif isinstance(surface, _Mesh):
+        uv = surface.texcoord(p, index)
+    if uv is None:
+        return image.reshape(-1, 3).mean(axis=0)
+    return _texel(image, *uv)
 
 
 # Placement of primitive kinds registered from outside the package (a plugin's test
@@ -218,6 +339,8 @@ class _World:
     points: list[tuple[np.ndarray, np.ndarray, float, float]]
     directionals: list[tuple[np.ndarray, np.ndarray]]  # travel direction (unit), colour
     ambient: np.ndarray
+    # Spot lights: position, unit axis, colour, falloff, deaddistance, angularfalloff.
+    spots: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]]
     transmission: bool = True  # False: mt is ignored, every surface is opaque (the course)
     camera: tuple[np.ndarray, ...] | None = None  # eye, LL, LR, UL, UR
 
@@ -262,7 +385,7 @@ def area_light_points(light: Light, m: np.ndarray, samples: int) -> list[np.ndar
 def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 16) -> _World:
     """Walk the Render group depth-first in file order, placing everything it holds."""
     _grid_side(light_samples)
-    world = _World([], [], [], np.zeros(3), transmission)
+    world = _World([], [], [], np.zeros(3), [], transmission)
     defs = scene.definitions
 
     def walk(group: Group, parent: np.ndarray) -> None:
@@ -272,7 +395,7 @@ def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 1
             if isinstance(target, Group):
                 walk(target, m)
             elif isinstance(target, Mesh):
-                world.surfaces.append(_place_mesh(target, m, defs[target.material]))
+                world.surfaces.extend(_place_meshes(target, m, defs))
             elif isinstance(target, Sphere):
                 # Fold the radius into the map, so that intersection is with the unit sphere.
                 m = m @ np.diag([target.radius, target.radius, target.radius, 1.0])
@@ -304,7 +427,20 @@ def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 1
         elif light.kind is LightKind.DIRECTIONAL:
             direction = m[:3, :3] @ np.array([0.0, 0.0, -1.0])  # a vector: w = 0, no translation
             world.directionals.append((direction / np.linalg.norm(direction), color))
-        # The Berkeley spot light: the course never implemented it; it contributes nothing.
+        elif light.kind is LightKind.SPOT:
+            # SPEC.md section 10: at M(origin), aimed along M(0, 0, -1), normalised.
+            axis = m[:3, :3] @ np.array([0.0, 0.0, -1.0])
+            exponent = float(getattr(light, "angularfalloff", 0.0))
+            world.spots.append(
+                (
+                    _apply(m, np.zeros(3)),
+                    axis / np.linalg.norm(axis),
+                    color,
+                    light.falloff,
+                    light.deaddistance,
+                    exponent,
+                )
+            )
 
     root = defs[scene.render]
     if not isinstance(root, Group):
@@ -392,7 +528,7 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
         n = -n  # the ray arrived from inside (a sphere) or the back (a triangle): face the ray
     near = p + n * _lift(p)  # where shadow and mirror rays start: the ray's side
     mat = surface.material
-    c = np.array(mat.color, dtype=float)
+    c = _object_colour(surface, p, index)
     specular = mat.msm * c + (1.0 - mat.msm) * np.ones(3)
     colour = mat.ma * c * world.ambient
 
@@ -402,6 +538,15 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
         dist = float(np.linalg.norm(pos - p))
         if dist > 0.0:  # a light exactly on the surface has no direction
             lights.append(((pos - p) / dist, col / (dist + dead) ** falloff, pos))
+    for pos, axis, col, falloff, dead, exponent in world.spots:
+        dist = float(np.linalg.norm(pos - p))
+        if dist == 0.0:
+            continue
+        cos_theta = float(axis @ (p - pos)) / dist  # off the axis, seen from the light
+        if cos_theta <= 0.0:
+            continue  # behind the light: nothing
+        cone = min(cos_theta, 1.0) ** exponent  # Python's 0.5 ** 0.0 is 1.0: x = 0 is flat
+        lights.append(((pos - p) / dist, cone * col / (dist + dead) ** falloff, pos))
     for to_light, intensity, target in lights:
         nl = float(n @ to_light)
         if nl <= 0.0:

@@ -160,17 +160,22 @@ def test_light_inside_a_sphere_seen_from_outside_contributes_nothing():
     assert np.all(centre(s) == 0.0)
 
 
-def test_berkeley_spot_light_contributes_nothing():
-    # The Berkeley dialect's type 2 (its type 3 is ambient; the Stanford type 3 is an area
-    # light, below).
+@pytest.mark.parametrize(
+    ("turn", "x", "cone"), [(0, 3, 1.0), (60, 3, 0.125), (60, 0, 1.0), (120, 0, 0.0)]
+)
+def test_berkeley_spot_light_scales_a_point_light_by_its_cone(turn, x, cone):
+    # The Berkeley dialect's type 2 (SPEC.md section 10), at (0, 0, -2) over the pole
+    # (0, 0, -4), aimed at it down -z and turned about y by ``turn`` degrees: cos theta =
+    # cos(turn), and the pole gets cos^x of a point light's Lambert term (n.l = 1, I = 1).
     text = (
-        "(Material m (color .2 .5 .8) (kd 1) (ks 1))"
-        f"{BALL}{CAMERA}(Light spot (type 2) (color 1 1 1))"
-        "(G g (I c cam) (I b ball (T 0 0 -5)) (I l spot))(Render g)"
+        "(Material m (color .2 .5 .8) (kd 1) (ks 0))"
+        f"{BALL}{CAMERA}(Light spot (type 2) (color 1 1 1) (angularfalloff {x}))"
+        f"(G g (I c cam) (I b ball (T 0 0 -5)) (I l spot (R {turn} 0 1 0) (T 0 0 -2)))"
+        "(Render g)"
     )
     s = parse_scene(text)
     assert s.dialect == "berkeley"
-    assert np.all(centre(s) == 0.0)
+    assert centre(s) == pytest.approx(cone * C, rel=1e-12, abs=1e-15)
 
 
 # --------------------------------------------------------------------------

@@ -139,3 +139,63 @@ def test_three_levels_of_nesting():
     )
     # T(10) S(2) T(0,0,1): the centre at (10, 0, 2), radius 2.
     np.testing.assert_allclose(m, [[2, 0, 0, 10], [0, 2, 0, 0], [0, 0, 2, 2]], atol=1e-15)
+
+
+# --------------------------------------------------------------------------------------
+# Axes of any finite size (issue 18 item 1)
+
+
+def _old_rotate(degrees, axis):
+    """The matrix as it was before axes were scaled: k / |k| straight away."""
+    k = np.asarray(axis, dtype=np.float64)
+    k = k / np.linalg.norm(k)
+    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    m = np.eye(4)
+    m[:3, :3] = c * np.eye(3) + s * cross + (1.0 - c) * np.outer(k, k)
+    return m
+
+
+@pytest.mark.parametrize(
+    ("odd", "plain"),
+    [
+        ((1e-200, 0, 0), (1, 0, 0)),
+        ((0, 1e-320, 0), (0, 1, 0)),  # subnormal
+        ((1e200, 1e200, 0), (1, 1, 0)),
+        ((1e308, -1e308, 1e308), (1, -1, 1)),
+        ((math.ldexp(3, -990), math.ldexp(4, -990), 0), (3, 4, 0)),  # exactly (3, 4, 0) 2^-990
+        ((math.ldexp(-5, 1000), math.ldexp(2, 1000), 1e300), (-5, 2, 1e300 / 2.0**1000)),
+    ],
+)
+def test_a_huge_or_tiny_axis_gives_the_rotation_of_its_direction(odd, plain):
+    m = transforms.rotate(30, odd)
+    np.testing.assert_array_equal(m, transforms.rotate(30, plain))
+    # A rotation, not a scaling by cos 30 (what an axis of 1e200 used to give).
+    np.testing.assert_allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-15)
+    assert np.linalg.det(m[:3, :3]) == pytest.approx(1.0)
+
+
+def test_ordinary_axes_give_the_very_same_bits_as_before():
+    # The axis is scaled by a power of two before it is normalised: exact, so every
+    # existing scene's rotations (and images) are unchanged.
+    rng = np.random.default_rng(18)
+    for _ in range(2000):
+        axis = rng.normal(size=3) * 10.0 ** rng.uniform(-8, 8)
+        degrees = rng.uniform(-720, 720)
+        np.testing.assert_array_equal(transforms.rotate(degrees, axis), _old_rotate(degrees, axis))
+
+
+def test_an_axis_that_is_not_finite_is_refused():
+    with pytest.raises(ValueError, match="rotation axis is not finite"):
+        transforms.rotate(30, (np.inf, 0, 0))
+    with pytest.raises(ValueError, match="rotation axis is zero"):
+        transforms.rotate(30, (0.0, -0.0, 0.0))
+
+
+def test_a_scene_rotating_about_a_tiny_axis_places_its_sphere_as_about_a_unit_one():
+    text = """(Material m (color 1 1 1))\n(Sphere s (material m))\n(Camera c)
+    (G g (I c1 c) (I a s (S 1 2 3) (R 40 {ax} 0 0) (T 0 0 -5)))\n(Render g)"""
+    worlds = [flatten(parse_scene(text.format(ax=ax))) for ax in ("1e-200", "1e200", "1")]
+    maps = [w.of_kind("sphere").world_from_object for w in worlds]
+    np.testing.assert_array_equal(maps[0], maps[2])
+    np.testing.assert_array_equal(maps[1], maps[2])

@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from raytracer import limits
 from raytracer import world as world_module
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
@@ -135,19 +136,21 @@ def test_course_scene1_directional_light_uses_a_singular_xform(course_scene):
     assert w.lights.ambient.tolist() == [0.5, 0.2, 0.2]
 
 
-def test_berkeley_spot_lights_are_ignored_with_one_warning_per_light():
+def test_berkeley_spot_lights_are_placed_and_aimed_by_their_instance():
+    # docs/contract.md section 10: at M(origin), along M(0, 0, -1) normalised.
     text = (
         "(Material m (kd 1))\n(Sphere s (material m))\n(Camera c)\n"
-        "(Light sp (type 2) (color 1 1 1))\n(G g (I c1 c) (I a sp) (I b sp))\n(Render g)"
+        "(Light sp (type 2) (color 1 .5 1) (falloff 1) (deaddistance .2) (angularfalloff 25))"
+        "\n(G g (I c1 c) (I a sp) (I b sp (S 1 1 4) (R 90 1 0 0) (T 0 5 0)))\n(Render g)"
     )
-    scene = parse_scene(text, path="t.scd")
-    with pytest.warns(SceneWarning) as record:
-        w = flatten(scene)
-    assert [str(r.message) for r in record] == [
-        "t.scd:4:1: light 'sp' is a spot light (the Berkeley dialect's type 2), which is not "
-        "rendered yet; it is ignored"
-    ]
-    assert len(w.lights.point_position) == len(w.lights.area_position) == 0
+    lights = flatten(parse_scene(text, path="t.scd")).lights
+    assert lights.spot_position.tolist() == [[0, 0, 0], [0, 5, 0]]
+    np.testing.assert_allclose(lights.spot_axis, [[0, 0, -1], [0, 1, 0]], atol=1e-15)
+    assert lights.spot_exponent.tolist() == [25, 25]
+    assert lights.spot_falloff.tolist() == [1, 1]
+    assert lights.spot_deaddistance.tolist() == [0.2, 0.2]
+    assert lights.spot_color.tolist() == [[1, 0.5, 1]] * 2
+    assert len(lights.point_position) == len(lights.area_position) == 0
 
 
 def test_type_3_lights_are_area_lights_placed_by_their_instance():
@@ -260,9 +263,10 @@ def test_a_group_beyond_the_primitive_limit_is_refused_quickly():
     with pytest.raises(SceneError, match="expands to") as info:
         flatten(scene)
     assert time.perf_counter() - started < 1.0
-    # 10^8 > MAX_PRIMITIVES = 2e7 is first reached by g7 (line 12).
-    assert 10**8 > world_module.MAX_PRIMITIVES >= 10**7
-    assert str(info.value).startswith("t.scd:12:1: group 'g7' expands to 1e+08 objects")
+    # 10^7 > MAX_PRIMITIVES = 10^6 (the documented default) is first reached by g6 (line 11).
+    assert world_module.MAX_PRIMITIVES == limits.DEFAULT_MAX_PRIMITIVES == 10**6
+    assert str(info.value).startswith("t.scd:11:1: group 'g6' expands to 10,000,000 objects")
+    assert "--max-primitives" in str(info.value)
 
 
 def test_the_primitive_limit_is_inclusive(monkeypatch):
@@ -282,3 +286,99 @@ def test_five_thousand_nested_groups_flatten_without_recursion_error():
     assert w.of_kind("sphere").count == 1
     # -5 + 4999 * 0.001, up to the rounding of 5000 matrix products.
     assert w.of_kind("sphere").world_from_object[0, :, 3] == pytest.approx([0, 0, -0.001], abs=1e-9)
+
+
+# --------------------------------------------------------------------------------------
+# Counting after instancing, before anything is built (issue 18 item 4)
+
+TWO_TRIANGLES = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n"
+
+
+def mesh_scene(tmp_path, group: str):
+    (tmp_path / "quad.obj").write_text(TWO_TRIANGLES)
+    text = HEAD + '(Include q "quad.obj" (material m))\n' + group + "\n(Render g)"
+    return parse_scene(text, path=tmp_path / "t.scd")
+
+
+def test_a_mesh_instance_counts_its_triangles(tmp_path):
+    # 3 instances x 2 triangles + 1 sphere + 1 camera = 8 objects.
+    scene = mesh_scene(tmp_path, "(G g (I c1 c) (I s1 s) (I a q) (I b q) (I d q (T 0 0 1)))")
+    assert flatten(scene, max_primitives=8).primitive_counts() == {"sphere": 1, "triangle": 6}
+    with pytest.raises(SceneError) as info:
+        flatten(scene, max_primitives=7)
+    assert str(info.value).startswith(
+        f"{tmp_path / 't.scd'}:5:1: group 'g' expands to 8 objects after instancing"
+    )
+    assert "more than the limit of 7; --max-primitives sets the limit" in str(info.value)
+
+
+def test_the_count_is_known_before_any_vertex_is_placed(tmp_path, monkeypatch):
+    from raytracer.shapes import mesh_set
+
+    added = []
+    real_add = mesh_set._Collector.add
+    monkeypatch.setattr(mesh_set._Collector, "add", lambda *a: added.append(1) or real_add(*a))
+    scene = mesh_scene(tmp_path, "(G h (I a q) (I b q))\n(G g (I c1 c) (I x h) (I y h) (I z h))")
+    with pytest.raises(SceneError, match="expands to 13 objects"):
+        flatten(scene, max_primitives=12)
+    assert added == []
+
+
+def test_each_mesh_is_read_once_for_counting_and_placing(tmp_path, monkeypatch):
+    from raytracer.scene import obj
+
+    reads = []
+    real = obj.read_obj
+    monkeypatch.setattr(obj, "read_obj", lambda *a, **k: reads.append(a[0]) or real(*a, **k))
+    scene = mesh_scene(tmp_path, "(G g (I c1 c) (I a q) (I b q))")
+    assert flatten(scene).of_kind("triangle").count == 4
+    assert reads == [tmp_path / "quad.obj"]
+
+
+def test_what_the_rendered_group_does_not_reach_is_neither_counted_nor_read(tmp_path):
+    (tmp_path / "broken.obj").write_text("v 0 0\n")  # would be an error if read
+    lines = [HEAD, '(Include bad "broken.obj" (material m))']
+    lines.append("(G big0 " + " ".join(f"(I i{j} s)" for j in range(100)) + ")")
+    lines.append("(G big1 " + " ".join(f"(I i{j} big0)" for j in range(100)) + ")")
+    lines.append("(G unused (I x big1) (I y bad))\n(G g (I c1 c) (I s1 s))\n(Render g)")
+    scene = parse_scene("\n".join(lines), path=tmp_path / "t.scd")
+    assert flatten(scene, max_primitives=2).primitive_count == 1
+
+
+# --------------------------------------------------------------------------------------
+# The supported range after instancing (issue 18 item 2)
+
+
+def test_a_composed_transform_beyond_the_range_names_the_instance():
+    text = HEAD + "(G h (I a s (S 1e30 1e30 1e30)))\n(G g (I c1 c) (I b h (S 1e30 1 1)))"
+    err = flatten_error(text + "\n(Render g)")
+    assert str(err).startswith("t.scd:4:6: instance 'a' places its sphere beyond the supported")
+    assert "entries up to 1e+60" in str(err)
+
+
+def test_mesh_coordinates_beyond_the_range_name_the_instance_that_put_them_there(tmp_path):
+    (tmp_path / "far.obj").write_text("v 0 0 0\nv 1e40 0 0\nv 0 1 0\nf 1 2 3\n")
+    text = HEAD + '(Include f "far.obj" (material m))\n'
+    text += "(G g (I c1 c) (I near f) (I far f (S 1e11 1e11 1e11)) (I near2 f))\n(Render g)"
+    with pytest.raises(SceneError) as info:
+        flatten(parse_scene(text, path=tmp_path / "t.scd"))
+    assert info.value.where.col == 26  # the instance 'far', not the first one
+    assert "instance 'far' places its mesh beyond the supported range" in info.value.message
+    assert "world coordinates reach 1e+51" in info.value.message
+
+
+def test_spheres_and_viewports_below_the_smallest_size_are_refused():
+    err = flatten_error(
+        HEAD + "(G g (I c1 c) (I a s (S 1e-30 1e-30 1e-30) (S 1e-30 1e-30 1e-30)))(Render g)"
+    )
+    assert "instance 'a' makes its sphere 1e-60 across at its thinnest" in str(err)
+    err = flatten_error(
+        HEAD + "(G g (I c1 c (S 1e-30 1e-30 1e-30) (S 1e-30 1e-30 1e-30)))(Render g)"
+    )
+    assert "instance 'c1' makes its camera's viewport 6.6e-61 across (l to r)" in str(err)
+
+
+def test_an_area_light_reaching_beyond_the_range_is_refused():
+    text = HEAD + "(Light l (type 3) (color 1 1 1) (size 1e30))\n"
+    err = flatten_error(text + "(G g (I c1 c) (I l1 l (S 1e30 1e30 1e30)))(Render g)")
+    assert "instance 'l1' places its area light beyond the supported range" in str(err)

@@ -29,7 +29,7 @@ class LightKind(enum.IntEnum):
     DIRECTIONAL = 1
     POINT = 2
     AREA = 3  # a square panel sampled by points (docs/contract.md section 8)
-    SPOT = 4  # the Berkeley dialect's type 2: read, warned about, not rendered yet
+    SPOT = 4  # the Berkeley dialect's type 2: a point light with a cone (section 10)
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +38,9 @@ class Material:
 
     ``mr`` is already resolved: when the file gave none it equals ``ms``.
     ``mt`` and ``mtn`` (transmission, index of refraction) are read and kept.
+    ``texture`` is the resolved image file of ``(texture "file.png")`` (or an
+    MTL ``map_Kd``), whose colour replaces ``color`` at each hit
+    (docs/textures.md); ``texture_where`` is where the file is named.
     """
 
     name: str
@@ -51,6 +54,8 @@ class Material:
     mt: float
     mtn: float
     where: Location
+    texture: Path | None = None
+    texture_where: Location | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,12 +70,30 @@ class Sphere:
 
 @dataclass(frozen=True, slots=True)
 class Mesh:
-    """A triangle mesh read from an OBJ file (``Include``); ``path`` is resolved."""
+    """A triangle mesh read from an OBJ file (``Include``); ``path`` is resolved.
+
+    ``corners`` holds a mesh written in the scene file itself instead, as a
+    student's ``(TRI name (material m) (V x1 y1 z1 x2 y2 z2 x3 y3 z3))`` inside a
+    group does: the corners of its triangles, three ``(x, y, z)`` per triangle,
+    in the group's frame; ``path`` is then the scene file and no OBJ is read.
+
+    ``texcoords``: read the OBJ's ``vt`` coordinates (its material has a
+    texture). A group of an OBJ placed by ``MatMesh`` (docs/textures.md) has
+    ``source``, its triangles as read (a :class:`~raytracer.scene.obj.ObjMesh`
+    whose ``face_material`` indexes ``palette``, the material of each face by
+    definition name), ``group``, its name in the OBJ file, and ``material``, the
+    material of its first face.
+    """
 
     name: str
     path: Path
     material: str
     where: Location
+    corners: tuple[tuple[float, float, float], ...] | None = None
+    texcoords: bool = False
+    group: str | None = None
+    palette: tuple[str, ...] = ()
+    source: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +102,9 @@ class Light:
 
     ``size`` is the side of an area light's square (0.3 unless the file gave
     ``(size s)``, ``(side s)`` or ``(offset h)``, s = 2h); other kinds ignore it.
+    ``angularfalloff`` is a spot light's cone exponent x (docs/contract.md
+    section 10: the intensity is scaled by ``cos(theta)^x`` in front of the
+    light); other kinds ignore it.
     """
 
     name: str
@@ -88,6 +114,7 @@ class Light:
     deaddistance: float
     where: Location
     size: float = 0.3
+    angularfalloff: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +188,13 @@ class Scene:
         ``"stanford"`` (``ma ml ms ...``) or ``"berkeley"`` (``ka kd ks ...``).
     time : float
         The value the expression variable ``t`` had while the file was read.
+    dialect_note : str
+        Why the Berkeley light numbering was chosen, as ``"file:line:col: ..."``,
+        when the automatic rule chose it (the materials use ``k`` keywords) and no
+        warning said so already; else empty. The command line prints it once.
+    inputs : tuple of Path
+        Every file the scene's names resolved to (meshes, textures, ...), in the
+        order they were read: the command line refuses to write over one.
     """
 
     path: Path
@@ -170,3 +204,5 @@ class Scene:
     dialect: str = "stanford"
     time: float = 0.0
     warnings: tuple[str, ...] = field(default=())
+    dialect_note: str = ""
+    inputs: tuple[Path, ...] = ()

@@ -9,10 +9,16 @@ exhaust Python's stack:
    (``ka kd ks ...``), because they change how the light types are numbered and
    lights may come before materials.
 3. :class:`CommandReader` interprets the top-level commands in file order, so
-   that a name can only be used after its definition. The commands of primitive
-   kinds (``Sphere``, ``Include`` and any registered plugin's) are read by the
-   kinds themselves (:mod:`raytracer.shapes.registry`), through the reader's
-   public methods.
+   that a name can only be used after its definition. This module holds its
+   generic part (sub-commands, numbers, names, file names, warnings); each
+   command is read by a function ``read(reader, node, name)`` (no name for
+   ``Render``, ``Mtllib``, ``MatMesh``) through the reader's public methods:
+   ``Material`` in :mod:`raytracer.scene.materials`; ``Light``,
+   ``Camera``, ``G`` (with its instances, transforms and ``TRI``) and
+   ``Render`` in :mod:`raytracer.scene.commands`; ``Mtllib`` and ``MatMesh``
+   in :mod:`raytracer.scene.mtl`; the commands of primitive kinds (``Sphere``,
+   ``Include`` and any registered plugin's) by the kinds themselves
+   (:mod:`raytracer.shapes.registry`).
 
 Errors stop the read with a :class:`~raytracer.errors.SceneError` naming file,
 line and column. Warnings (unknown sub-commands, instances of undefined targets,
@@ -35,26 +41,26 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.files import FileAccess, read_regular
+from raytracer.limits import MAX_MAGNITUDE, MAX_SCENE_BYTES, check_magnitude
 from raytracer.scene.expressions import evaluate
 from raytracer.scene.lexer import Token, TokenKind, decode, iter_tokens
 from raytracer.scene.model import (
     Camera,
     Definition,
     Group,
-    Instance,
     Light,
-    LightKind,
     Material,
     Scene,
-    Transform,
 )
 
 __all__ = ["load_scene", "parse_scene"]
@@ -63,7 +69,7 @@ _NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _NAME = re.compile(r"[A-Za-z0-9_]+")
 
 # The format's own commands; the primitive kinds add theirs (registry.kinds()).
-_OWN_COMMANDS = ("Material", "Light", "Camera", "G", "Render")
+_OWN_COMMANDS = ("Material", "Light", "Camera", "G", "Render", "Mtllib", "MatMesh")
 
 
 def _commands() -> tuple[str, ...]:
@@ -83,22 +89,6 @@ _BERKELEY = {
     "ktn": "mtn",
 }
 _STANFORD = frozenset({"ma", "ml", "ms", "msp", "msm", "mr", "mt", "mtn"})
-
-# (type k) in each dialect, mapped to this project's (Stanford) numbering.
-_LIGHT_KINDS = {
-    "stanford": {
-        0: LightKind.AMBIENT,
-        1: LightKind.DIRECTIONAL,
-        2: LightKind.POINT,
-        3: LightKind.AREA,
-    },
-    "berkeley": {
-        0: LightKind.DIRECTIONAL,
-        1: LightKind.POINT,
-        2: LightKind.SPOT,
-        3: LightKind.AMBIENT,
-    },
-}
 
 _KIND_NAMES = {
     Material: "a material",
@@ -200,9 +190,25 @@ def _head(node: _List) -> str | None:
     return None
 
 
-def _detect_dialect(commands: list[_List], warn: Callable[[str, Location], None]) -> str:
-    """Return "berkeley" if any material uses a ``k`` keyword, else "stanford"."""
-    first: dict[str, Location] = {}
+DIALECTS = ("auto", "stanford", "berkeley")
+# How --dialect stanford would read the light types instead, for the messages.
+_OVERRIDE = (
+    "--dialect stanford (dialect='stanford') reads the types as 0 ambient, 1 directional,"
+    " 2 point, 3 area"
+)
+
+
+def _detect_dialect(
+    commands: list[_List], warn: Callable[[str, Location], None]
+) -> tuple[str, str]:
+    """The dialect by the rule (any ``k`` keyword in a material: "berkeley"), and a note.
+
+    The note says why the Berkeley numbering was chosen and how to override it,
+    ``"file:line:col: ..."`` at the first ``k`` keyword; it is empty for
+    "stanford", and when the materials mix both dialects' keywords (then a
+    warning says so instead).
+    """
+    first: dict[str, tuple[Location, str]] = {}
     for command in commands:
         if _head(command) != "Material":
             continue
@@ -212,18 +218,25 @@ def _detect_dialect(commands: list[_List], warn: Callable[[str, Location], None]
             key = _head(item)
             family = "berkeley" if key in _BERKELEY else "stanford" if key in _STANFORD else None
             if family is not None and family not in first:
-                first[family] = item.open
+                first[family] = (item.open, key)
     if "berkeley" not in first:
-        return "stanford"
+        return "stanford", ""
     if "stanford" in first:
-        later = max(first.values(), key=lambda where: (where.line, where.col))
+        later = max((where for where, _ in first.values()), key=lambda w: (w.line, w.col))
         warn(
             "materials mix the keywords of both dialects (ma ml ms ... and ka kd ks ...);"
             " reading the file as berkeley, whose light types are 0 directional, 1 point,"
-            " 2 spot, 3 ambient",
+            f" 2 spot, 3 ambient; {_OVERRIDE}",
             later,
         )
-    return "berkeley"
+        return "berkeley", ""
+    where, key = first["berkeley"]
+    note = (
+        f"{where}: reading (type k) of lights in the Berkeley numbering (0 directional,"
+        " 1 point, 2 spot, 3 ambient), the rule for files whose materials use the Berkeley"
+        f" keywords ka kd ks ... (here {key!r}); {_OVERRIDE}"
+    )
+    return "berkeley", note
 
 
 # --------------------------------------------------------------------------
@@ -241,6 +254,14 @@ class Arity:
     low: int
     high: int
     name: bool = False
+    # A value that is no number at all (a lone '.') warns and reads as this,
+    # instead of being an error; None: an error.
+    malformed: float | None = None
+    # One quoted file name, as in (texture "file.png"), instead of numbers.
+    file: bool = False
+    # Numbers must lie in the supported range (raytracer.limits); False for the
+    # values of (R deg ax ay az), whose matrix is bounded whatever they are.
+    bounded: bool = True
 
     def usage(self, key: str) -> str:
         return f"({key} {self.args})"
@@ -250,30 +271,6 @@ _ONE = Arity("x", 1, 1)
 _RGB = Arity("r g b", 3, 3)
 # The (material m) sub-command every primitive kind takes.
 MATERIAL = {"material": Arity("m", 1, 1, name=True)}
-
-_MATERIAL_KEYS = {"color": _RGB, **{key: _ONE for key in sorted(_STANFORD)}}
-_LIGHT_KEYS = {
-    "type": Arity("k", 1, 1),
-    "color": _RGB,
-    "falloff": _ONE,
-    "deaddistance": _ONE,
-    # An area light's side, as the course file and two students' wrote it: (size s),
-    # (side s), or (offset h) for a lattice of lamps h apart, s = 2h.
-    "size": Arity("s", 1, 1),
-    "side": Arity("s", 1, 1),
-    "offset": Arity("h", 1, 1),
-}
-# The side of an area light that gives none (a student's default offset of 0.15).
-DEFAULT_AREA_SIZE = 0.3
-_CAMERA_KEYS = dict.fromkeys(("perspective", "l", "r", "b", "t", "n", "f"), _ONE)
-_TRANSFORM_KEYS = {
-    "T": Arity("x y z", 2, 3),
-    "S": Arity("x y z", 2, 3),
-    "R": Arity("deg ax ay az", 1, 4),
-    "Xform": Arity("m00 m01 ... m33", 16, 16),
-}
-# Read by the course loader and ignored; any values are accepted.
-_IGNORED_INSTANCE_KEYS = frozenset({"color", "lod"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -303,29 +300,47 @@ class CommandReader:
     and name first), ``node.open`` and ``node.close`` its parentheses' locations.
     """
 
-    def __init__(self, folder: Path, time: float, dialect: str) -> None:
+    def __init__(
+        self, folder: Path, time: float, dialect: str, *, skip_unknown: bool = False
+    ) -> None:
         self.folder = folder
         self.time = time
         self.dialect = dialect
+        # Unknown top-level commands: skipped with a warning, not an error.
+        self.skip_unknown = skip_unknown
         self.definitions: dict[str, Definition] = {}
         self.warnings: list[str] = []
         self.render: tuple[str, Location] | None = None
+        # Unrendered features already warned about (once per file each).
+        self.noted: set[str] = set()
+        # Where names of files are looked up, and how they are checked.
+        self.files = FileAccess(folder)
+        # Where the last quoted file name was read: resolve() reports there.
+        self.file_where: Location | None = None
 
     def warn(self, message: str, where: Location) -> None:
         self.warnings.append(f"{where}: {message}")
 
     # Values
 
-    def number(self, item: _Item) -> float:
+    def number(self, item: _Item, *, bounded: bool = True) -> float:
+        """A number or ``{expression}``; with ``bounded``, one in the supported range.
+
+        The range is :data:`raytracer.limits.MAX_MAGNITUDE` (docs/robustness.md).
+        """
         if isinstance(item, Token) and item.kind is TokenKind.EXPR:
-            return evaluate(item.text, item.inner_start, time=self.time)
-        if isinstance(item, Token) and item.kind is TokenKind.WORD:
-            if _NUMBER.fullmatch(item.text):
-                value = float(item.text)
-                if not math.isfinite(value):
-                    raise SceneError(f"number out of range: {item.text!r}", item.where)
-                return value
-        raise SceneError(f"expected a number, got {_describe(item)}", _where(item))
+            value = evaluate(item.text, item.inner_start, time=self.time)
+        elif (
+            isinstance(item, Token) and item.kind is TokenKind.WORD and _NUMBER.fullmatch(item.text)
+        ):
+            value = float(item.text)
+            if not math.isfinite(value):
+                raise SceneError(f"number out of range: {item.text!r}", item.where)
+        else:
+            raise SceneError(f"expected a number, got {_describe(item)}", _where(item))
+        if bounded and not -MAX_MAGNITUDE <= value <= MAX_MAGNITUDE:
+            check_magnitude(value, _where(item))  # raises, saying where
+        return value
 
     def name(self, item: _Item) -> str:
         if isinstance(item, Token) and item.kind is TokenKind.WORD and _NAME.fullmatch(item.text):
@@ -358,7 +373,34 @@ class CommandReader:
             )
             given = given[: arity.high]
         read = self.name if arity.name else self.number
+        if not arity.bounded:
+
+            def read(item: _Item) -> float:
+                return self.number(item, bounded=False)
+
+        if arity.file:
+
+            def read(item: _Item) -> str:
+                return self.file_name(item, example=arity.args.strip('"'))
+
+        if arity.malformed is not None:
+
+            def read(item: _Item) -> float:
+                return self.lenient_number(item, key, arity)
+
         return Sub(node, key, tuple(read(item) for item in given), tuple(given))
+
+    def lenient_number(self, item: _Item, key: str, arity: Arity) -> float:
+        """A number, or ``arity.malformed`` with a warning for a word that is none."""
+        if isinstance(item, Token) and item.kind is TokenKind.WORD:
+            if not _NUMBER.fullmatch(item.text):
+                self.warn(
+                    f"malformed value {_describe(item)} in {arity.usage(key)}: expected a"
+                    f" number; read as {arity.malformed:g}",
+                    item.where,
+                )
+                return float(arity.malformed)
+        return self.number(item)
 
     # Sub-commands
 
@@ -397,9 +439,12 @@ class CommandReader:
             sub = self.values(node, written, table[key])
             if key in found:
                 first = found[key].node.open
+                # ml then md, say: name the first as written, they look unrelated.
+                was = found[key].key
+                written_as = f" as {was!r}" if was != written else ""
                 self.warn(
                     f"repeated sub-command {written!r} in {command}"
-                    f" (first at {first.line}:{first.col}); the last one wins",
+                    f" (first at {first.line}:{first.col}{written_as}); the last one wins",
                     node.open,
                 )
             found[key] = sub
@@ -434,9 +479,17 @@ class CommandReader:
                 _where(node.items[0]),
             )
         if keyword == "Render":
-            self.read_render(node)
+            from raytracer.scene.commands import read_render
+
+            read_render(self, node)
             return
-        reader = _READERS.get(keyword)
+        if keyword in ("Mtllib", "MatMesh"):
+            # Commands without a name of their own (docs/textures.md).
+            from raytracer.scene import mtl
+
+            mtl.COMMANDS[keyword](self, node)
+            return
+        reader = _readers().get(keyword)
         if reader is None:
             from raytracer.shapes import registry
 
@@ -447,8 +500,16 @@ class CommandReader:
             commands = _commands()
             hint = next((c for c in commands if c.lower() == keyword.lower()), None)
             extra = f" (did you mean {hint!r}? commands are case-sensitive)" if hint else ""
+            if self.skip_unknown:
+                self.warn(
+                    f"unknown command {keyword!r}{extra}; skipped with all it holds"
+                    " (--skip-unknown)",
+                    node.items[0].where,
+                )
+                return
             raise SceneError(
-                f"unknown command {keyword!r}{extra}; the commands are {', '.join(commands)}",
+                f"unknown command {keyword!r}{extra}; the commands are {', '.join(commands)};"
+                " --skip-unknown (skip_unknown=True) renders the rest without it",
                 node.items[0].where,
             )
         name = self.name_at(node, 1, f"{keyword!r}")
@@ -460,89 +521,6 @@ class CommandReader:
             )
         self.definitions[name] = reader(self, node, name)
 
-    def read_material(self, node: _List, name: str) -> Material:
-        subs = self.subcommands(node.items[2:], "Material", _MATERIAL_KEYS, _BERKELEY)
-
-        def get(key: str, default: float) -> float:
-            return float(subs[key].values[0]) if key in subs else default
-
-        if "msp" in subs and get("msp", 0.0) < 0.0:
-            sub = subs["msp"]
-            raise SceneError(f"{sub.key} must not be negative", _where(sub.tokens[0]))
-        color = subs["color"].values if "color" in subs else (0.0, 0.0, 0.0)
-        ms = get("ms", 0.0)
-        return Material(
-            name=name,
-            color=(float(color[0]), float(color[1]), float(color[2])),
-            ma=get("ma", 0.0),
-            ml=get("ml", 0.0),
-            ms=ms,
-            msp=get("msp", 0.0),
-            msm=get("msm", 0.0),
-            # The course framework derived the mirror coefficient from ms.
-            mr=get("mr", ms),
-            mt=get("mt", 0.0),
-            mtn=get("mtn", 0.0),
-            where=node.open,
-        )
-
-    def read_light(self, node: _List, name: str) -> Light:
-        subs = self.subcommands(node.items[2:], "Light", _LIGHT_KEYS)
-        kind = _LIGHT_KINDS[self.dialect][0]
-        if "type" in subs:
-            number = float(subs["type"].values[0])
-            if number not in (0.0, 1.0, 2.0, 3.0):
-                raise SceneError(
-                    f"unknown light type {number:g} (expected 0, 1, 2 or 3)",
-                    _where(subs["type"].tokens[0]),
-                )
-            # SPOT (the Berkeley dialect's 2) is kept as read: what it contributes
-            # is the renderer's decision.
-            kind = _LIGHT_KINDS[self.dialect][int(number)]
-        color = subs["color"].values if "color" in subs else (0.0, 0.0, 0.0)
-        deaddistance = 0.1
-        if "deaddistance" in subs:
-            deaddistance = float(subs["deaddistance"].values[0])
-            if deaddistance < 0.0:
-                raise SceneError(
-                    "deaddistance must not be negative", _where(subs["deaddistance"].tokens[0])
-                )
-        return Light(
-            name=name,
-            kind=kind,
-            color=(float(color[0]), float(color[1]), float(color[2])),
-            falloff=float(subs["falloff"].values[0]) if "falloff" in subs else 0.0,
-            deaddistance=deaddistance,
-            where=node.open,
-            size=self.area_size(subs, name),
-        )
-
-    def area_size(self, subs: dict[str, Sub], name: str) -> float:
-        """The side of an area light from ``(size s)``, ``(side s)`` or ``(offset h)``."""
-        given = [(key, subs[key]) for key in ("size", "side", "offset") if key in subs]
-        if not given:
-            return DEFAULT_AREA_SIZE
-        if len(given) > 1:
-            keys = " and ".join(f"({key} ...)" for key, _ in given)
-            self.warn(
-                f"light {name!r} gives {keys}; ({given[0][0]} ...) is used", given[1][1].node.open
-            )
-        key, sub = given[0]
-        value = float(sub.values[0])
-        if value < 0:
-            raise SceneError(f"({key} ...) must not be negative", sub.where)
-        return 2.0 * value if key == "offset" else value
-
-    def read_camera(self, node: _List, name: str) -> Camera:
-        subs = self.subcommands(node.items[2:], "Camera", _CAMERA_KEYS)
-        defaults = {"l": -0.33, "r": 0.33, "b": -0.33, "t": 0.33, "n": -1.0}
-        # (perspective p) and (f x) are checked above but have no effect.
-        values = {
-            key: float(subs[key].values[0]) if key in subs else default
-            for key, default in defaults.items()
-        }
-        return Camera(name=name, where=node.open, **values)
-
     def file_name(self, item: _Item, *, example: str) -> str:
         """The text of a quoted file name such as ``"mesh.obj"`` (``example``)."""
         if not (isinstance(item, Token) and item.kind is TokenKind.STRING):
@@ -552,110 +530,63 @@ class CommandReader:
             )
         if not item.text.strip():
             raise SceneError("empty file name", item.where)
+        self.file_where = item.where
         return item.text
 
-    def resolve(self, text: str) -> Path:
-        """Resolve a file name against the scene's folder, falling back on the cwd."""
-        beside = self.folder / text
-        if not _is_file(beside) and _is_file(Path(text)):
-            # The course ran its loader from the folder holding the meshes.
-            return Path(text)
-        # When neither exists the mesh reader reports the missing file later.
-        return beside
+    def resolve(
+        self,
+        text: str,
+        where: Location | None = None,
+        *,
+        what: str = "file",
+        first: Path | None = None,
+    ) -> Path:
+        """The file a quoted name in the scene means: the one place names become paths.
 
-    def read_group(self, node: _List, name: str) -> Group:
-        instances: list[Instance] = []
-        for item in node.items[2:]:
-            sub, key = self.sub_key(item, "G")
-            if key != "I":
-                self.warn(f"unknown sub-command {key!r} in G; skipped", sub.open)
-                continue
-            instance = self.read_instance(sub, name)
-            if instance is not None:
-                instances.append(instance)
-        return Group(name=name, instances=tuple(instances), where=node.open)
+        Looked up in the scene's folder, then in each ``--include-path`` folder
+        (:class:`raytracer.files.FileAccess`, :attr:`files`); it must be a regular
+        file within the size limit (and, with ``--safe``, inside those folders).
 
-    def read_instance(self, node: _List, group: str) -> Instance | None:
-        """Read ``(I inst target transforms...)``; None when the target is undefined."""
-        inst = self.name_at(node, 1, "'I' (the instance's name)")
-        target = self.name_at(node, 2, f"the instance name {inst!r} (what it places)")
-        transforms: list[Transform] = []
-        for item in node.items[3:]:
-            sub, key = self.sub_key(item, "I")
-            if key in _IGNORED_INSTANCE_KEYS:
-                continue
-            if key not in _TRANSFORM_KEYS:
-                self.warn(f"unknown sub-command {key!r} in I; skipped", sub.open)
-                continue
-            transforms.append(self.read_transform(self.values(sub, key, _TRANSFORM_KEYS[key])))
-        where = _where(node.items[2])
-        definition = self.definitions.get(target)
-        if definition is None:
-            # Everything must be defined before use, so this also covers a group
-            # defined later and a group placing itself.
-            self.warn(f"instance {inst!r} of undefined {target!r}; skipped", where)
-            return None
-        if isinstance(definition, Material):
-            raise SceneError(
-                f"{target!r} is a material; an instance places a sphere, mesh, light,"
-                " camera or group",
-                where,
-            )
-        return Instance(name=inst, target=target, transforms=tuple(transforms), where=node.open)
+        Parameters
+        ----------
+        text : str
+            The name, as :meth:`file_name` read it.
+        where : Location or None
+            Where the name is written; by default where :meth:`file_name` last
+            read one.
+        what : str
+            How messages name the file ("mesh file", "texture", ...).
+        first : Path or None
+            A folder to look in before the others (the folder of an MTL file for
+            the textures it names).
 
-    def read_transform(self, sub: Sub) -> Transform:
-        values = tuple(float(v) for v in sub.values)
-        if sub.key in ("T", "S") and len(values) == 2:
-            values = (*values, 0.0 if sub.key == "T" else 1.0)
-        elif sub.key == "R":
-            if len(values) in (2, 3):
-                self.warn(
-                    "(R deg ax ay az) needs all three axis components;"
-                    " rotating about the z axis (0, 0, 1)",
-                    sub.node.open,
-                )
-            if len(values) < 4:
-                values = (values[0], 0.0, 0.0, 1.0)
-            elif values[1:] == (0.0, 0.0, 0.0):
-                raise SceneError("rotation axis is zero", sub.node.open)
-        return Transform(kind=sub.key, values=values, where=sub.node.open)
-
-    def read_render(self, node: _List) -> None:
-        name = self.name_at(node, 1, "'Render' (the group to render)")
-        if len(node.items) > 2:
-            self.warn(
-                f"too many values in (Render name): expected 1, got {len(node.items) - 1};"
-                " extras ignored",
-                _where(node.items[2]),
-            )
-        definition = self.definitions.get(name)
-        where = _where(node.items[1])
-        if definition is None:
-            raise SceneError(f"undefined group {name!r}", where)
-        if not isinstance(definition, Group):
-            raise SceneError(f"{name!r} is {_noun(definition)}, not a group (G ...)", where)
-        self.render = (name, node.open)
+        Raises
+        ------
+        SceneError
+            At ``where``: found in no folder (the message lists those tried), not
+            a regular file, too large, or outside what ``--safe`` allows.
+        """
+        return self.files.resolve(text, where or self.file_where, what=what, first=first)
 
 
-_READERS: dict[str, Callable[[CommandReader, _List, str], Definition]] = {
-    "Material": CommandReader.read_material,
-    "Light": CommandReader.read_light,
-    "Camera": CommandReader.read_camera,
-    "G": CommandReader.read_group,
-}
+@functools.cache
+def _readers() -> dict[str, Callable[[CommandReader, _List, str], Definition]]:
+    """The readers of the format's own named commands, ``read(reader, node, name)``.
+
+    Imported on first use: their modules import this one.
+    """
+    from raytracer.scene import commands, materials
+
+    return {
+        "Material": materials.read_material,
+        "Light": commands.read_light,
+        "Camera": commands.read_camera,
+        "G": commands.read_group,
+    }
 
 
 # --------------------------------------------------------------------------
 # Entry points
-
-
-def _is_file(path: Path) -> bool:
-    """Whether ``path`` is a file; False, not an exception, for unusable paths."""
-    try:
-        return path.is_file()
-    except (OSError, ValueError):
-        # Path.is_file raises for e.g. a name too long for the file system.
-        return False
 
 
 def _end_of_file(text: str, file: str) -> Location:
@@ -666,19 +597,32 @@ def _end_of_file(text: str, file: str) -> Location:
     return Location(file, line, 1)
 
 
-def _parse(text: str, path: str | Path, time: float) -> Scene:
+def _parse(
+    text: str,
+    path: str | Path,
+    time: float,
+    dialect: str = "auto",
+    skip_unknown: bool = False,
+    files: FileAccess | None = None,
+) -> Scene:
     file = str(path)
     time = float(time)
     if not math.isfinite(time):
         raise ValueError(f"time must be finite, got {time}")
+    if dialect not in DIALECTS:
+        raise ValueError(f"dialect must be one of {', '.join(DIALECTS)}, got {dialect!r}")
     commands = _build_tree(iter_tokens(text, file))
     pending: list[str] = []
 
     def warn(message: str, where: Location) -> None:
         pending.append(f"{where}: {message}")
 
-    dialect = _detect_dialect(commands, warn)
-    reader = CommandReader(Path(path).parent, time, dialect)
+    note = ""
+    if dialect == "auto":
+        dialect, note = _detect_dialect(commands, warn)
+    reader = CommandReader(Path(path).parent, time, dialect, skip_unknown=skip_unknown)
+    if files is not None:
+        reader.files = files
     reader.warnings.extend(pending)
     for command in commands:
         reader.command(command)
@@ -696,10 +640,21 @@ def _parse(text: str, path: str | Path, time: float) -> Scene:
         dialect=dialect,
         time=time,
         warnings=tuple(reader.warnings),
+        dialect_note=note,
+        inputs=tuple(reader.files.inputs),
     )
 
 
-def parse_scene(text: str, *, path: str | Path = "<string>", time: float = 0.0) -> Scene:
+def parse_scene(
+    text: str,
+    *,
+    path: str | Path = "<string>",
+    time: float = 0.0,
+    dialect: str = "auto",
+    skip_unknown: bool = False,
+    include_path: Sequence[str | Path] = (),
+    safe: bool = False,
+) -> Scene:
     """Read a scene from its text.
 
     Parameters
@@ -711,6 +666,21 @@ def parse_scene(text: str, *, path: str | Path = "<string>", time: float = 0.0) 
         found relative to its folder.
     time : float
         The value of the expression variable ``t``.
+    dialect : {"auto", "stanford", "berkeley"}
+        How ``(type k)`` numbers lights: "stanford" 0 ambient, 1 directional,
+        2 point, 3 area; "berkeley" 0 directional, 1 point, 2 spot, 3 ambient;
+        "auto" (default) Berkeley where the materials use the ``k`` keywords
+        (``ka kd ks ...``), and ``Scene.dialect_note`` then says so. Both
+        dialects' material keywords are read either way.
+    skip_unknown : bool
+        Skip unknown top-level commands with a warning each, instead of stopping
+        at the first with an error.
+    include_path : sequence of str or Path
+        Folders where the files the scene names (meshes, textures) are looked
+        for after the scene's own folder, in order (``--include-path``).
+    safe : bool
+        Read only regular files inside the scene's folder and ``include_path``
+        (no absolute names, no ``..``, no links out of them; docs/security.md).
 
     Returns
     -------
@@ -733,21 +703,39 @@ def parse_scene(text: str, *, path: str | Path = "<string>", time: float = 0.0) 
     >>> scene.render, str(scene.render_where)
     ('g', 'empty.scd:1:7')
     """
-    scene = _parse(text, path, time)
+    files = FileAccess(Path(path).parent, tuple(map(Path, include_path)), safe)
+    scene = _parse(text, path, time, dialect, skip_unknown, files)
     for message in scene.warnings:
         warnings.warn(message, SceneWarning, stacklevel=2)
     return scene
 
 
-def load_scene(path: str | Path, *, time: float = 0.0) -> Scene:
+def load_scene(
+    path: str | Path,
+    *,
+    time: float = 0.0,
+    dialect: str = "auto",
+    skip_unknown: bool = False,
+    include_path: Sequence[str | Path] = (),
+    safe: bool = False,
+) -> Scene:
     """Read a scene file.
 
     Parameters
     ----------
     path : str or Path
-        The ``.scd`` file; it must be UTF-8 text (CRLF or LF line breaks).
+        The ``.scd`` file; it must be a regular file of UTF-8 text (CRLF or LF
+        line breaks), of at most :data:`raytracer.limits.MAX_SCENE_BYTES`.
     time : float
         The value of the expression variable ``t``.
+    dialect : {"auto", "stanford", "berkeley"}
+        The light numbering, as in :func:`parse_scene`.
+    skip_unknown : bool
+        Skip unknown top-level commands with a warning each (see :func:`parse_scene`).
+    include_path : sequence of str or Path
+        More folders for the files the scene names (see :func:`parse_scene`).
+    safe : bool
+        Read only files inside the allowed folders (see :func:`parse_scene`).
 
     Returns
     -------
@@ -764,12 +752,9 @@ def load_scene(path: str | Path, *, time: float = 0.0) -> Scene:
     SceneWarning
         Each warning of the scene, once the whole file has been read.
     """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as error:
-        reason = error.strerror or str(error)
-        raise SceneError(f"cannot read scene file {str(path)!r}: {reason}") from None
-    scene = _parse(decode(data), path, time)
+    data = read_regular(path, limit=MAX_SCENE_BYTES, what="scene file")
+    files = FileAccess(Path(path).parent, tuple(map(Path, include_path)), safe)
+    scene = _parse(decode(data), path, time, dialect, skip_unknown, files)
     for message in scene.warnings:
         warnings.warn(message, SceneWarning, stacklevel=2)
     return scene

@@ -161,6 +161,27 @@ class ShapeSet(Protocol):
         ...
 
 
+@runtime_checkable
+class TextureMapped(Protocol):
+    """What a :class:`ShapeSet` may add: texture coordinates at points on its primitives.
+
+    Optional: :mod:`raytracer.textures` asks a kind's set for this method where a
+    textured material is hit, and a set without it gets the documented fallback,
+    the texture's mean colour (docs/textures.md). It lives on the set, not on
+    :class:`Shape`, because the set keeps each primitive's object frame (round
+    spheres, as ray queries see them, keep no rotation).
+    """
+
+    def texcoords(self, prims: NDArray, points: NDArray) -> NDArray:
+        """Texture coordinates ``(u, v)`` of points on primitives, ``(2, N)`` float.
+
+        ``prims (N,)`` are indices into the set (a global id minus the set's first
+        id); ``points (3, N)`` are world-space hit points on them. NaN where a
+        primitive has no mapping (the fallback colour is used there).
+        """
+        ...
+
+
 def cast_floats(obj, dtype: DTypeLike):
     """A frozen dataclass with every float array field cast to ``dtype``.
 

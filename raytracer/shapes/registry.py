@@ -18,8 +18,8 @@ renderer needs to know a kind exists: a plugin kind defined outside
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from numpy.typing import NDArray
@@ -53,9 +53,13 @@ class FlattenOptions:
     ----------
     smooth : bool
         Shade meshes with averaged vertex normals.
+    material_ids : mapping of str to int
+        The material id of each material, by definition name, for kinds whose
+        definitions name several (a ``MatMesh`` group's per-face materials).
     """
 
     smooth: bool = False
+    material_ids: Mapping[str, int] = field(default_factory=dict)
 
 
 class Collector(Protocol):

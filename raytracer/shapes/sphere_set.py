@@ -81,6 +81,42 @@ class SphereSet:
         linear = self.world_from_object[:, :, :3].astype(np.float64)
         return float(np.linalg.svd(linear, compute_uv=False)[:, -1].min(initial=np.inf))
 
+    def texcoords(self, prims: NDArray, points: NDArray) -> NDArray:
+        """Longitude and latitude of points on spheres, in object space, ``(2, N)``.
+
+        Parameters
+        ----------
+        prims : (N,) intp
+            Indices of the spheres.
+        points : (3, N) float
+            World-space points on them.
+
+        Returns
+        -------
+        (2, N) float
+            ``u = 1/2 + atan2(x, z) / (2 pi)``, ``v = 1/2 + asin(y) / pi`` of the
+            direction ``(x, y, z)`` from the centre in the sphere's own frame
+            (before its instance's transforms): the +y axis is north (``v = 1``),
+            the meridian ``u = 1/2`` faces +z and u grows towards +x, east seen
+            from outside, so an equirectangular world map wraps an unrotated
+            sphere as a globe, north up, with its centre column facing +z.
+
+        Examples
+        --------
+        >>> s = SphereSet(np.eye(3, 4)[None], np.eye(3, 4)[None], np.zeros(1, np.intp))
+        >>> p = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+        >>> s.texcoords(np.zeros(3, np.intp), p).round(3).tolist()
+        [[0.5, 0.75, 0.5], [0.5, 0.5, 1.0]]
+        """
+        inverse = self.object_from_world[prims]  # (N, 3, 4)
+        local = np.einsum("nij,jn->in", inverse[:, :, :3], points) + inverse[:, :, 3].T
+        # Hit points are on the unit sphere to rounding: normalise before asin.
+        length = np.sqrt(np.sum(local * local, axis=0))
+        y = np.divide(local[1], length, out=np.zeros_like(length), where=length > 0)
+        u = 0.5 + np.arctan2(local[0], local[2]) / (2 * np.pi)
+        v = 0.5 + np.arcsin(np.clip(y, -1.0, 1.0)) / np.pi
+        return np.stack([u, v])
+
     def shapes(self, first_id: int) -> list:
         """Round spheres and ellipsoids, with global ids ``first_id + i``."""
         is_round, radius = round_spheres(self.world_from_object[:, :, :3])

@@ -502,6 +502,51 @@ def barycentrics(
     return b, inside
 
 
+def point_barycentrics(v0: NDArray, v1: NDArray, v2: NDArray, points: NDArray) -> NDArray:
+    """Barycentric coordinates of points in the planes of triangles.
+
+    For texture coordinates at hit points, which :func:`surface` made as
+    ``b0 v0 + b1 v1 + b2 v2``: this gives those ``b`` back, to rounding.
+
+    Parameters
+    ----------
+    v0, v1, v2 : (3, N) float
+        The corners.
+    points : (3, N) float
+        Points in (or near) the triangles' planes.
+
+    Returns
+    -------
+    (3, N) float
+        ``(b0, b1, b2)``, summing to 1, of the point's projection on the plane;
+        ``1/3`` each for a triangle of no area (never NaN).
+
+    Notes
+    -----
+    The normal equations of ``p - v0 = b1 e1 + b2 e2`` with ``e1 = v1 - v0``,
+    ``e2 = v2 - v0``: with ``d_ij = e_i . e_j`` and ``d_pj = (p - v0) . e_j``,
+    ``b1 = (d22 d_p1 - d12 d_p2) / D``, ``b2 = (d11 d_p2 - d12 d_p1) / D``,
+    ``D = d11 d22 - d12^2`` (Ericson, *Real-Time Collision Detection*, 3.4).
+
+    Examples
+    --------
+    >>> v0, v1, v2 = (np.array(c, dtype=float).reshape(3, 1) for c in
+    ...               ([0, 0, 0], [1, 0, 0], [0, 1, 0]))
+    >>> point_barycentrics(v0, v1, v2, np.array([[0.25], [0.5], [0.0]])).ravel().tolist()
+    [0.25, 0.25, 0.5]
+    """
+    e1, e2, ep = v1 - v0, v2 - v0, points - v0
+    d11, d12, d22 = vecmath.dot(e1, e1), vecmath.dot(e1, e2), vecmath.dot(e2, e2)
+    dp1, dp2 = vecmath.dot(ep, e1), vecmath.dot(ep, e2)
+    det = d11 * d22 - d12 * d12
+    ok = (det > 0) & ~degenerate(v0, v1, v2)
+    b = np.full((3, *det.shape), 1 / 3, dtype=det.dtype)
+    np.divide(d22 * dp1 - d12 * dp2, det, out=b[1], where=ok)
+    np.divide(d11 * dp2 - d12 * dp1, det, out=b[2], where=ok)
+    b[0] = np.where(ok, 1 - b[1] - b[2], b[0])
+    return b
+
+
 def surface(
     v0: NDArray,
     v1: NDArray,

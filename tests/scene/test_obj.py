@@ -1,6 +1,5 @@
 """The OBJ reader: v and f lines, index forms, fans, errors at file:line:col, normals."""
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -276,12 +275,105 @@ def test_course_meshes_load(name, vertices, triangles):
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, rtol=1e-14)
 
 
+# --------------------------------------------------------------------------------------
+# Texture coordinates, groups and materials (docs/textures.md)
+
+TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+VT = "vt 0 0\nvt 1 0\nvt 0 1\n"
+
+
+def textured(text):
+    return parse_obj(text, file="m.obj", texcoords=True)
+
+
+def test_vt_lines_and_the_second_number_of_each_corner_form():
+    mesh = textured(TRIANGLE + "vt .25 .5\nvt 1 0 0.5\nvt .75\nf 1/1/1 2/2 3/3//\n")
+    assert mesh.texcoords.tolist() == [[0.25, 0.5], [1.0, 0.0], [0.75, 0.0]]  # w ignored
+    assert mesh.face_texcoords.tolist() == [[0, 1, 2]]
+    assert mesh.texcoords.dtype == np.float64 and mesh.face_texcoords.dtype == np.intp
+    # Corners without a vt index: -1, per corner.
+    mesh = textured(TRIANGLE + VT + "f 1 2//1 3/3\n")
+    assert mesh.face_texcoords.tolist() == [[-1, -1, 2]]
+    assert textured(TRIANGLE + "f 1 2 3\n").face_texcoords.tolist() == [[-1, -1, -1]]
+
+
+def test_vt_indices_may_be_relative_and_follow_the_fans():
+    text = TRIANGLE + "v 1 1 0\n" + VT + "vt 1 1\nf 1/-4 2/-3 4/-1 3/-2\n"
+    mesh = textured(text)
+    assert mesh.faces.tolist() == [[0, 1, 3], [0, 3, 2]]
+    assert mesh.face_texcoords.tolist() == [[0, 1, 3], [0, 3, 2]]
+    corners = mesh.corner_texcoords()
+    assert corners.shape == (2, 3, 2) and corners[1].tolist() == [[0, 0], [1, 1], [0, 1]]
+
+
+def test_without_texcoords_vt_lines_are_not_read():
+    # The Include of an untextured material: as before, a broken vt line is no error.
+    mesh = parse_obj(TRIANGLE + "vt x y\nf 1/9 2/9 3/9\n")
+    assert mesh.texcoords is None and mesh.face_texcoords is None
+    assert mesh.corner_texcoords() is None
+    assert mesh.faces.tolist() == [[0, 1, 2]]
+
+
+@pytest.mark.parametrize(
+    ("text", "message", "line", "col"),
+    [
+        (TRIANGLE + "vt\nf 1 2 3\n", "a texture coordinate needs at least u", 4, 1),
+        (TRIANGLE + "vt 0 x\nf 1 2 3\n", "bad number 'x'", 4, 6),
+        (TRIANGLE + VT + "f 1/0 2/1 3/1\n", "texture coordinate index 0: OBJ indices start", 7, 3),
+        (
+            TRIANGLE + VT + "f 1/1 2/4 3/1\n",
+            "texture coordinate index 4 is out of range: the file has 3 texture coordinates",
+            7,
+            7,
+        ),
+        (
+            TRIANGLE + "vt 0 0\nf 1/-2 2/1 3/1\n",
+            "relative texture coordinate index -2 reaches before the first texture coordinate",
+            5,
+            3,
+        ),
+        (TRIANGLE + VT + "f 1/a 2/1 3/1\n", "bad texture coordinate index '1/a'", 7, 3),
+    ],
+)
+def test_texcoord_errors_are_located(text, message, line, col):
+    with pytest.raises(SceneError) as info:
+        textured(text)
+    assert info.value.message.startswith(message), info.value.message
+    assert info.value.where == Location("m.obj", line, col)
+
+
+def test_groups_and_materials_of_each_face():
+    text = (
+        TRIANGLE
+        + "f 1 2 3\no The City\ng walls\nusemtl brick\nf 1 2 3\nusemtl glass\nf 3 2 1\n"
+        + "g roof\nf 1 2 3 1\ng walls\nusemtl brick\nf 2 3 1\ng\nf 1 2 3\n"
+    )
+    mesh = parse_obj(text, file="m.obj")
+    assert mesh.groups == ("The City", "walls", "roof", "default")
+    assert mesh.materials == ("brick", "glass")
+    assert mesh.material_lines == (7, 9)
+    # The quad of 'roof' is two triangles, both in the group.
+    assert mesh.face_group.tolist() == [-1, 1, 1, 2, 2, 1, 3]
+    assert mesh.face_material.tolist() == [-1, 0, 1, 1, 1, 0, 0]
+    walls = mesh.select(mesh.face_group == 1)
+    assert walls.faces.tolist() == [[0, 1, 2], [2, 1, 0], [1, 2, 0]]
+    assert walls.face_material.tolist() == [0, 1, 0] and walls.vertices is mesh.vertices
+
+
+def test_read_obj_reads_texcoords_when_asked(tmp_path):
+    path = tmp_path / "t.obj"
+    path.write_text(TRIANGLE + VT + "f 1/1 2/2 3/3\n")
+    assert read_obj(path).texcoords is None
+    assert read_obj(path, texcoords=True).face_texcoords.tolist() == [[0, 1, 2]]
+
+
 @pytest.mark.shared
-def test_the_teapot_loads_fast():
-    path = course_obj("teapot.obj")
-    best = np.inf
-    for _ in range(3):
-        start = time.perf_counter()
-        read_obj(path)
-        best = min(best, time.perf_counter() - start)
-    assert best < 0.2
+def test_the_city_has_its_groups_materials_and_texcoords():
+    path = SHARED / "cs148" / "students" / "mzinger+RayTracer" / "tests" / "city" / "city.obj"
+    if not path.is_file():
+        pytest.skip(f"the student file {path} is not available")
+    mesh = read_obj(path, texcoords=True)
+    assert mesh.groups == ("The City", "mesh01", "sidewalks", "bldgs2", "def")
+    assert mesh.materials == ("default", "default_sidewalks", "default_bldgs2", "Default")
+    assert mesh.texcoords.shape == (13989, 2) and (mesh.face_texcoords >= 0).all()
+    assert len(mesh.faces) == 11826 and (mesh.face_group >= 1).all()

@@ -304,7 +304,8 @@ def test_mixing_within_one_material_counts_as_repeating():
         count=2,
     )
     assert scene.warnings[1] == (
-        "t.scd:1:21: repeated sub-command 'ma' in Material (first at 1:13); the last one wins"
+        "t.scd:1:21: repeated sub-command 'ma' in Material (first at 1:13 as 'ka');"
+        " the last one wins"
     )
     assert scene.definitions["m"].ma == 0.2
 
@@ -426,14 +427,17 @@ def test_include_relative_to_the_scene_folder(tmp_path):
     assert mesh == Mesh("mesh", tmp_path / "mesh.obj", "m", Location(str(tmp_path / "a.scd"), 2, 1))
 
 
-def test_include_falls_back_on_the_working_directory(tmp_path, monkeypatch):
+def test_include_no_longer_falls_back_on_the_working_directory(tmp_path, monkeypatch):
+    # Issue 16 item 7: the scene's folder, then each --include-path; never the cwd.
     (tmp_path / "scenes").mkdir()
     (tmp_path / "junc.obj").write_text("v 0 0 0\n")
     monkeypatch.chdir(tmp_path)
-    scene = parse_scene(
-        MAT + '(Include mesh "junc.obj" (material m))' + TAIL, path=tmp_path / "scenes" / "a.scd"
-    )
-    assert scene.definitions["mesh"].path == Path("junc.obj")
+    text = MAT + '(Include mesh "junc.obj" (material m))' + TAIL
+    with pytest.raises(SceneError, match=r"mesh file 'junc\.obj' not found; looked in ") as info:
+        parse_scene(text, path=tmp_path / "scenes" / "a.scd")
+    assert info.value.where.line == 2 and info.value.where.col == 15
+    scene = parse_scene(text, path=tmp_path / "scenes" / "a.scd", include_path=[tmp_path])
+    assert scene.definitions["mesh"].path == tmp_path / "junc.obj"
 
 
 def test_include_prefers_the_scene_folder(tmp_path, monkeypatch):
@@ -447,10 +451,19 @@ def test_include_prefers_the_scene_folder(tmp_path, monkeypatch):
     assert scene.definitions["mesh"].path == tmp_path / "scenes" / "junc.obj"
 
 
-def test_include_of_a_missing_file_keeps_the_scene_folder_path(tmp_path, monkeypatch):
+def test_include_of_a_missing_file_is_an_error_naming_the_folders_tried(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    scene = parse_scene(MAT + '(Include mesh "no.obj" (material m))' + TAIL, path="sub/a.scd")
-    assert scene.definitions["mesh"].path == Path("sub") / "no.obj"
+    (tmp_path / "inc").mkdir()
+    with pytest.raises(SceneError) as info:
+        parse_scene(
+            MAT + '(Include mesh "no.obj" (material m))' + TAIL,
+            path="sub/a.scd",
+            include_path=["inc"],
+        )
+    assert str(info.value) == (
+        "sub/a.scd:2:15: mesh file 'no.obj' not found; looked in sub (the scene's folder),"
+        " inc (--include-path)"
+    )
 
 
 def test_include_missing_string():
@@ -471,8 +484,7 @@ def test_include_missing_string():
 
 def test_include_with_an_unusable_file_name():
     name = "x" * 5000  # too long for any file system: not found, not an OSError
-    scene = parse(MAT + f'(Include mesh "{name}" (material m))')
-    assert scene.definitions["mesh"].path == Path(name)
+    assert_error(MAT + f'(Include mesh "{name}" (material m))', "mesh file 'xxx", 2, 15)
 
 
 def test_include_empty_string():
@@ -759,7 +771,8 @@ def test_definition_needs_a_name():
     ],
 )
 def test_numbers(text, value):
-    assert defs(f"(Material m (ma {text}))")["m"].ma == value
+    # mtn, which takes any value (a coefficient such as ma warns outside 0..10).
+    assert defs(f"(Material m (mtn {text}))")["m"].mtn == value
 
 
 @pytest.mark.parametrize(
