@@ -6,14 +6,18 @@ The public surface:
 * :func:`flatten`: the scene model to world arrays;
 * :func:`render` and :func:`render_terms`: images, and their per-term parts,
   with the options of :class:`RenderSettings`;
+* :func:`render_frames`: the images of an animation, frame by frame
+  (:mod:`raytracer.frames`);
 * :func:`cast_rays`: nearest hits of any rays against a scene;
 * :mod:`raytracer.shading`: the Phong terms as array functions, the ones the
   renderer itself calls.
 """
 
-from raytracer import shading
+# _startup first: Ctrl-C while NumPy imports ends `python -m raytracer` quietly.
+from raytracer import _startup, shading  # noqa: F401
 from raytracer.aggregate import Aggregate
 from raytracer.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.frames import render_frames
 from raytracer.hits import SurfaceHits
 from raytracer.intersect import cast_rays
 from raytracer.render import render, render_full, render_terms
@@ -36,6 +40,7 @@ __all__ = [
     "load_scene",
     "parse_scene",
     "render",
+    "render_frames",
     "render_full",
     "render_terms",
     "shading",

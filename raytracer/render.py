@@ -9,6 +9,7 @@ the tile itself, so the image is the same for any number of workers.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing
 import sys
@@ -25,6 +26,7 @@ from raytracer.aggregate import Aggregate
 from raytracer.camera import BLOCK, Tile
 from raytracer.errors import RenderWarning
 from raytracer.integrator import TERMS, render_tile
+from raytracer.interrupts import held, worker_init
 from raytracer.plan import Plan, make_plan
 from raytracer.scene.model import Scene
 from raytracer.settings import RenderSettings
@@ -125,32 +127,62 @@ def render_full(
     """
     started = time.perf_counter()
     settings = RenderSettings.of(settings, **options)
-    world = as_world(scene).astype(settings.dtype)
-    if settings.dtype == np.float32:
-        warn_if_float32_unsafe(world)
-    plan = make_plan(world, settings)
+    stats = Stats()
+    job = prepare_job(scene, settings, terms=terms, stats=stats)
+    plan = job.plan
     tiles = tile_grid(settings)
 
     image = np.zeros((settings.height, settings.width, 3))
     term_images = {name: np.zeros_like(image) for name in TERMS} if terms else None
-    stats = Stats()
+    # closing(): an exception here (Ctrl-C) ends the worker pool now, not whenever
+    # the traceback holding the generator is let go.
+    with contextlib.closing(_run(job, tiles, settings.workers, settings.progress)) as results:
+        for tile, images, tile_stats in results:
+            rows = slice(tile.y0, tile.y0 + tile.height)
+            cols = slice(tile.x0, tile.x0 + tile.width)
+            image[rows, cols] = images["beauty"]
+            if term_images is not None:
+                for name in TERMS:
+                    term_images[name][rows, cols] = images[name]
+            stats.merge(tile_stats)
+    if term_images is not None:
+        term_images["beauty"] = image
+    return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
+
+
+def prepare_job(
+    scene: Scene | World | str | Path,
+    settings: RenderSettings,
+    *,
+    terms: bool = False,
+    stats: Stats | None = None,
+) -> _Job:
+    """What every tile of a render needs: the world in the settings' precision, its plan, its BVH.
+
+    :func:`render_full` renders the job's tiles here or in a process pool;
+    :mod:`raytracer.cluster` ships the same job to Dask workers, so both render
+    the same tiles (:func:`tile_grid`) with the same inputs.
+
+    Parameters
+    ----------
+    scene : Scene, World, str or Path
+    settings : RenderSettings
+    terms : bool
+        The tiles keep the per-term images too.
+    stats : Stats or None
+        Where the time of building the aggregate is added (as ``"build"``).
+    """
+    world = as_world(scene).astype(settings.dtype)
+    if settings.dtype == np.float32:
+        warn_if_float32_unsafe(world)
+    plan = make_plan(world, settings)
+    stats = stats if stats is not None else Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
         aggregate = Aggregate(world, accelerate=settings.accelerate)
         if plan.transparent_shadows:
             aggregate.by_opacity(world.materials.mt)
-    job = _Job(world, aggregate, plan, settings, terms)
-    for tile, images, tile_stats in _run(job, tiles, settings.workers, settings.progress):
-        rows = slice(tile.y0, tile.y0 + tile.height)
-        cols = slice(tile.x0, tile.x0 + tile.width)
-        image[rows, cols] = images["beauty"]
-        if term_images is not None:
-            for name in TERMS:
-                term_images[name][rows, cols] = images[name]
-        stats.merge(tile_stats)
-    if term_images is not None:
-        term_images["beauty"] = image
-    return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
+    return _Job(world, aggregate, plan, settings, terms)
 
 
 def as_world(scene: Scene | World | str | Path) -> World:
@@ -233,13 +265,28 @@ def _init_worker(job: _Job) -> None:
     _worker_state["job"] = job
 
 
-def _render_one(tile: Tile):
-    job = _worker_state["job"]
+def _init_pool_worker(job: _Job) -> None:
+    # Ctrl-C reaches the whole process group: the parent decides, and ends the
+    # pool; SIGTERM (Pool.terminate) kills a worker without a word.
+    worker_init()
+    _init_worker(job)
+
+
+def render_job_tile(job: _Job, tile: Tile) -> tuple[Tile, dict[str, NDArray], Stats]:
+    """Render one tile of a job: the tile, its images (box-filtered pixels) and its stats.
+
+    The one function that renders a tile, in this process, in a pool worker and
+    on a Dask worker (:mod:`raytracer.cluster`).
+    """
     stats = Stats()
     images = render_tile(
         job.world, job.aggregate, job.plan, job.settings, tile, terms=job.terms, stats=stats
     )
     return tile, images, stats
+
+
+def _render_one(tile: Tile):
+    return render_job_tile(_worker_state["job"], tile)
 
 
 def _run(job: _Job, tiles: list[Tile], workers: int, progress: bool | None):
@@ -254,7 +301,12 @@ def _run(job: _Job, tiles: list[Tile], workers: int, progress: bool | None):
             context = multiprocessing.get_context(
                 "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             )
-            with context.Pool(min(workers, len(tiles)), _init_worker, (job,)) as pool:
+            # Forked with SIGINT and SIGTERM held: each worker sets its own handling
+            # (_init_pool_worker) before it lets them through, so a Ctrl-C never
+            # reaches a half-started worker, and Pool.terminate ends them quietly.
+            with held():
+                pool = context.Pool(min(workers, len(tiles)), _init_pool_worker, (job,))
+            with pool:
                 for result in pool.imap_unordered(_render_one, tiles):
                     yield result
                     bar.update()

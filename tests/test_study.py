@@ -528,6 +528,7 @@ def test_cli_help_documents_every_flag(capsys):
     text = capsys.readouterr().out
     flags = {flag for action in build_parser()._actions for flag in action.option_strings}
     expected = {"-h", "--help", "--out", "--size", "--repeat", "--quick", "--workers", "--quiet"}
+    expected |= {"--grid", "--scheduler"}  # issue 17: the grid, and settings as Dask tasks
     assert flags == expected  # every flag of the single-module study is kept
     for action in build_parser()._actions:
         for flag in action.option_strings:

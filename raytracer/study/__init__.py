@@ -21,6 +21,15 @@ a converged reference image:
   (unclipped) images, and the fraction of pixels whose 8-bit value
   (:func:`raytracer.film.to_8bit`) differs in any channel.
 
+With ``--grid`` the knobs are not varied one at a time but combined: every
+setting of spp x depth x light samples (where the scene has an area light) x
+precision (:func:`~raytracer.study.sweep.grid`), so that the Pareto front and the
+cheapest setting per quality level are found over combinations. With
+``--scheduler ADDRESS`` (or ``local``) every setting is a task on a Dask cluster
+(the ``cluster`` extra): the world is scattered once to every worker, each
+setting's renders run on one worker, and the CSV's ``worker`` column says which
+(``local`` for a study run in this process).
+
 Outputs (``--out DIR``): ``study.csv`` (one row per knob and value, the baseline
 in every knob's sweep), ``summary.txt`` and ``pareto.png`` (PSNR and mean
 absolute error against time, the Pareto front highlighted; needs matplotlib,
@@ -83,6 +92,7 @@ from raytracer.study.sweep import (
     BVH,
     DEPTHS,
     DTYPES,
+    GRID_KNOBS,
     JITTER,
     LIGHT_SAMPLES,
     QUICK_BVH,
@@ -97,6 +107,8 @@ from raytracer.study.sweep import (
     Setting,
     describe,
     for_scene,
+    grid,
+    grid_label,
     setting_of,
     short_label,
     sweep,
@@ -115,6 +127,7 @@ __all__ = [
     "EXIT_ERROR",
     "EXIT_INTERRUPTED",
     "EXIT_OK",
+    "GRID_KNOBS",
     "JITTER",
     "LIGHT_SAMPLES",
     "QUALITY_LEVELS",
@@ -138,6 +151,8 @@ __all__ = [
     "describe",
     "distinct_rows",
     "for_scene",
+    "grid",
+    "grid_label",
     "knob_sentences",
     "main",
     "measure",

@@ -13,6 +13,7 @@ import re
 import sys
 from pathlib import Path
 
+from raytracer.cluster import ClusterError
 from raytracer.errors import SceneError
 from raytracer.study.report import summarize, write_outputs
 from raytracer.study.run import run_study_full
@@ -82,11 +83,27 @@ def build_parser() -> argparse.ArgumentParser:
         "small image, one render each",
     )
     p.add_argument(
+        "--grid",
+        action="store_true",
+        help="every combination of spp x depth x light samples (with an area light) x "
+        "precision instead of one knob at a time, so that the Pareto front and the "
+        "cheapest setting per quality level are found over combinations",
+    )
+    p.add_argument(
         "--workers",
         type=_positive,
         default=1,
         metavar="N",
-        help="worker processes per render (default: 1, so that every setting is timed on one core)",
+        help="worker processes per render (default: 1, so that every setting is timed on one "
+        "core); with --scheduler local, the processes of the local Dask cluster",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run every setting as a task on a Dask cluster: the scheduler's address "
+        "(tcp://host:8786) or 'local'; each setting's renders run on one worker, which the "
+        "CSV's worker column names (needs the 'cluster' extra; see docs/cluster.md)",
     )
     p.add_argument(
         "--quiet",
@@ -109,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             quick=args.quick,
             workers=args.workers,
             progress=None if args.quiet else lambda line: print(line, file=sys.stderr),
+            grid=args.grid,
+            scheduler=args.scheduler,
         )
         for caught in study.warnings:
             print(f"warning: {caught.message}", file=sys.stderr)
@@ -119,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("raytracer.study: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (OSError, ValueError, MemoryError) as e:
+    except (OSError, ValueError, MemoryError, ClusterError) as e:
         print(f"raytracer.study: {e}", file=sys.stderr)
         return EXIT_ERROR
     print(summarize(study), end="")

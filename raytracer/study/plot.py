@@ -13,7 +13,7 @@ from pathlib import Path
 
 from raytracer.study.metrics import distinct_rows, pareto
 from raytracer.study.run import Study
-from raytracer.study.sweep import short_label
+from raytracer.study.sweep import grid_label, short_label
 
 # One colour per knob; the baseline is drawn black.
 COLOURS = {
@@ -23,6 +23,7 @@ COLOURS = {
     "jitter": "tab:red",
     "bvh": "tab:purple",
     "light_samples": "tab:brown",
+    "grid": "tab:blue",
 }
 
 
@@ -93,7 +94,11 @@ def plot_pareto(study: Study, path: str | Path) -> bool:
             axis.set_yscale("log")
         axis.set_xlabel(f"seconds (median of {study.repeat})")
         axis.grid(True, which="both", alpha=0.3)
-        _label_points(axis, rows, value_of)
+        # A grid has too many points to label them all: label the front.
+        if study.grid:
+            _label_points(axis, front, value_of, grid_label)
+        else:
+            _label_points(axis, rows, value_of)
     left.set_ylabel("PSNR, dB (clipped images; higher is better)")
     right.set_ylabel("mean absolute error (linear images; lower is better)")
     marker = {"marker": "o", "linestyle": "none"}
@@ -109,12 +114,13 @@ def plot_pareto(study: Study, path: str | Path) -> bool:
     # Outside the axes: inside, it would hide points (needs matplotlib >= 3.7).
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     w, h = study.size
-    figure.suptitle(f"{Path(study.source).name}, {w}x{h}: error against time, one knob at a time")
+    how = "every combination of the knobs" if study.grid else "one knob at a time"
+    figure.suptitle(f"{Path(study.source).name}, {w}x{h}: error against time, {how}")
     figure.savefig(path, dpi=120)
     return True
 
 
-def _label_points(axis, rows, value_of) -> None:
+def _label_points(axis, rows, value_of, label_of=short_label) -> None:
     """Label each point by its setting, moving labels down until they do not overlap.
 
     Settings that differ only in time (BVH, float32, depth on a scene without
@@ -130,7 +136,7 @@ def _label_points(axis, rows, value_of) -> None:
         while any(abs(px - qx) < 60 and abs(py + dy - qy) < 9 for qx, qy in placed):
             dy -= 9
         placed.append((px, py + dy))
-        label = short_label(row) + ("" if math.isfinite(row["psnr"]) else " (PSNR inf)")
+        label = label_of(row) + ("" if math.isfinite(row["psnr"]) else " (PSNR inf)")
         axis.annotate(
             label,
             (x, y),

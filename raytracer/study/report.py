@@ -21,7 +21,15 @@ from raytracer.aggregate import BVH_THRESHOLD
 from raytracer.study.metrics import cheapest, pareto
 from raytracer.study.plot import plot_pareto
 from raytracer.study.run import COLUMNS, Study
-from raytracer.study.sweep import BASELINE, SEED, describe, for_scene, short_label
+from raytracer.study.sweep import (
+    BASELINE,
+    SEED,
+    describe,
+    for_scene,
+    grid_label,
+    setting_of,
+    short_label,
+)
 
 # Images of BVH settings closer than this to the baseline's differ by traversal
 # rounding only (the same rays hit the same primitives, so only the last bits of
@@ -248,6 +256,26 @@ def _reference_line(study: Study) -> str:
     )
 
 
+def _grid_line(study: Study) -> str:
+    """What a grid study combined: each knob's values and the number of settings."""
+    values = []
+    for knob, name in (
+        ("spp", "spp"),
+        ("depth", "depth"),
+        ("light_samples", "light samples"),
+        ("dtype", "precision"),
+    ):
+        seen = sorted({row[knob] for row in study.rows if row[knob] is not None})
+        if seen:
+            values.append(f"{name} {'/'.join(str(v) for v in seen)}")
+    count = len({setting_of(row) for row in study.rows})
+    return (
+        f"Grid: every combination of {' x '.join(values)} ({count} settings; regular "
+        "sampling, BVH default), so the cheapest settings and the Pareto front below are "
+        "found over combinations, not one knob at a time."
+    )
+
+
 def summarize(study: Study, *, psnr: float = 40.0, ssim: float = 0.99) -> str:
     """The plain-text summary: reference, cheapest setting per quality level, knobs.
 
@@ -264,14 +292,25 @@ def summarize(study: Study, *, psnr: float = 40.0, ssim: float = 0.99) -> str:
     """
     w, h = study.size
     quick = " (--quick)" if study.quick else ""
-    lines = _wrap(
-        f"Accuracy versus time: {Path(study.source).name} at {w}x{h}{quick}, median of "
-        f"{study.repeat} in-process render(s) per setting (in rounds over all settings), "
-        f"{study.workers} worker(s)."
-    )
+    if study.scheduler is None:
+        how = (
+            f"median of {study.repeat} in-process render(s) per setting (in rounds over all "
+            f"settings), {study.workers} worker(s)."
+        )
+    else:
+        workers = sorted({row["worker"] for row in study.rows})
+        how = (
+            f"median of {study.repeat} render(s) per setting, each setting a task on the Dask "
+            f"cluster {study.scheduler} ({len(workers)} worker(s) measured; the CSV's worker "
+            "column says which worker measured which setting)."
+        )
+    lines = _wrap(f"Accuracy versus time: {Path(study.source).name} at {w}x{h}{quick}, {how}")
     lines += ["", *_wrap(_reference_line(study))]
     baseline = for_scene(BASELINE, area_lights=study.area_lights > 0)
-    lines += _wrap(f"Baseline (each knob varies alone around it): {baseline.describe()}.")
+    if study.grid:
+        lines += _wrap(_grid_line(study))
+    else:
+        lines += _wrap(f"Baseline (each knob varies alone around it): {baseline.describe()}.")
     lines += _wrap(
         "Errors: PSNR and SSIM (skimage.metrics, data_range=1) of the images clipped to "
         "[0, 1]; max and mean absolute error of the linear (unclipped) images; 8-bit "
@@ -293,10 +332,15 @@ def summarize(study: Study, *, psnr: float = 40.0, ssim: float = 0.99) -> str:
                 f"SSIM {row['ssim']:.4f}, 8-bit differences {row['frac_8bit']:.2%})"
             )
         lines += _wrap(f"{names[level]}: {found}", "  ")
-    lines += ["", "What each knob costs and buys:"]
-    for sentence in knob_sentences(study).values():
-        lines += _wrap(sentence, "  ")
-    front = ", ".join(short_label(r) for r in pareto(study.rows))
+    sentences = knob_sentences(study)
+    if sentences:
+        lines += ["", "What each knob costs and buys:"]
+        for sentence in sentences.values():
+            lines += _wrap(sentence, "  ")
+    if study.grid:  # grid labels hold commas themselves
+        front = "; ".join(grid_label(r) for r in pareto(study.rows))
+    else:
+        front = ", ".join(short_label(r) for r in pareto(study.rows))
     lines += ["", *_wrap(f"Pareto front (time vs PSNR), fastest first: {front}.")]
     if study.warnings:
         lines += ["", "Warnings while loading and rendering:"]

@@ -6,6 +6,11 @@ in rounds over all settings, and its median wall and CPU times kept. Each row of
 the result holds a setting, its times and ray counts, and its errors
 (:func:`raytracer.study.metrics.compare`) against the reference, with the keys of
 :data:`COLUMNS`.
+
+On a Dask cluster (``scheduler``), the world is scattered once to every worker
+and each setting (the reference too) is one task: its ``repeat`` renders run back
+to back on one worker, in that worker's single process, and the row's ``worker``
+column names the worker that measured it (``local`` for a study run here).
 """
 
 from __future__ import annotations
@@ -33,8 +38,10 @@ from raytracer.study.sweep import (
     SETTING_COLUMNS,
     Setting,
     for_scene,
+    grid_label,
     sweep,
 )
+from raytracer.study.sweep import grid as grid_points
 from raytracer.world import World
 
 DEFAULT_SIZE = (128, 128)
@@ -59,6 +66,7 @@ COLUMNS = (
     "max_abs",
     "mean_abs",
     "frac_8bit",
+    "worker",
 )
 
 
@@ -76,6 +84,8 @@ class Measurement:
     rays: dict[str, int]
     cpu_seconds: float = math.nan
     cpu_runs: list[float] = field(default_factory=list)
+    #: Who measured it: ``"local"`` (this process) or a Dask worker's address.
+    worker: str = "local"
 
 
 def measure(
@@ -156,6 +166,11 @@ class Study:
     area_lights : int
         The scene's area lights; with none, the light samples are no knob (and
         every row's ``light_samples`` is None).
+    grid : bool
+        Every combination of the knobs (:func:`~raytracer.study.sweep.grid`) rather
+        than one knob at a time.
+    scheduler : str or None
+        The Dask scheduler the settings ran on (None: in this process).
     """
 
     rows: list[dict]
@@ -171,6 +186,8 @@ class Study:
     warnings: list[warnings.WarningMessage] = field(default_factory=list)
     bvh_difference: dict[str, tuple[float, float]] = field(default_factory=dict)
     area_lights: int = 0
+    grid: bool = False
+    scheduler: str | None = None
 
 
 def run_study(
@@ -181,6 +198,8 @@ def run_study(
     quick: bool = False,
     workers: int = 1,
     reference: Mapping[str, Any] | NDArray | None = None,
+    grid: bool = False,
+    scheduler: Any = None,
 ) -> list[dict]:
     """Render a scene across the accuracy knobs; one row of measurements per setting.
 
@@ -205,6 +224,14 @@ def run_study(
         float64, regular; 64 spp, depth 6, 64 light samples with ``quick``). A
         mapping overrides fields of it, e.g. ``{"spp": 1024}``. An array is used
         as the reference image itself.
+    grid : bool
+        Every combination of spp x depth x light samples x precision
+        (:func:`~raytracer.study.sweep.grid`) instead of one knob at a time; rows
+        then have ``knob`` ``"grid"`` and ``value`` the setting's short label.
+    scheduler : None, "local", str or distributed.Client
+        Run the settings as tasks on a Dask cluster (:func:`raytracer.cluster.connect`;
+        ``"local"``: a LocalCluster of ``workers`` processes), each on one
+        worker, which the ``worker`` column names. None: in this process.
 
     Returns
     -------
@@ -217,7 +244,7 @@ def run_study(
         process), ``rays`` (total; also ``camera_rays``, ``shadow_rays``,
         ``bounce_rays``, ``refraction_rays``), ``rays_per_second``, and the errors
         of :func:`~raytracer.study.metrics.compare` (``psnr`` is inf where the
-        image equals the reference).
+        image equals the reference), and ``worker``.
 
     Warns
     -----
@@ -226,7 +253,14 @@ def run_study(
     :func:`run_study_full` records them instead.
     """
     study = run_study_full(
-        scene, size=size, repeat=repeat, quick=quick, workers=workers, reference=reference
+        scene,
+        size=size,
+        repeat=repeat,
+        quick=quick,
+        workers=workers,
+        reference=reference,
+        grid=grid,
+        scheduler=scheduler,
     )
     for caught in study.warnings:
         warnings.warn(caught.message, caught.category, stacklevel=2)
@@ -242,13 +276,18 @@ def run_study_full(
     workers: int = 1,
     reference: Mapping[str, Any] | NDArray | None = None,
     progress: Callable[[str], None] | None = None,
+    grid: bool = False,
+    scheduler: Any = None,
+    timeout: float | None = None,
 ) -> Study:
     """:func:`run_study`, returning the reference used and the warnings recorded too.
 
     Parameters
     ----------
-    scene, size, repeat, quick, workers, reference
+    scene, size, repeat, quick, workers, reference, grid, scheduler
         As for :func:`run_study`.
+    timeout : float or None
+        Seconds to wait for a Dask scheduler (:func:`raytracer.cluster.connect`).
     progress : callable or None
         Called with a line of text as each render finishes (e.g. ``print``).
 
@@ -269,43 +308,37 @@ def run_study_full(
         world = as_world(scene)
         # Light samples are a knob only where there is an area light to sample.
         area_lights = len(world.lights.area_position)
-        points = sweep(quick=quick, area_lights=area_lights > 0)
-        ref_setting, ref_image, ref_seconds, ref_rays = _reference(
-            world, reference, quick=quick, size=size, workers=workers
-        )
-        if ref_setting is not None:
-            say(f"reference: {ref_setting.describe()}: {ref_seconds:.2f} s, {ref_rays:,} rays")
-
+        points = (grid_points if grid else sweep)(quick=quick, area_lights=area_lights > 0)
         # The baseline is in every knob's sweep: render each distinct setting once.
         settings = list(dict.fromkeys(setting for _, setting in points))
-        measured: dict[Setting, Measurement] = {}
-        # Repeats go round the whole sweep rather than back to back: a burst of load
-        # from other processes then slows one run of several settings, which the
-        # median drops, instead of every run of one setting.
-        for round_ in range(repeat):
-            for setting in settings:
-                m = measure(world, setting, size=size, repeat=1, workers=workers)
-                if setting in measured:
-                    measured[setting].runs += m.runs
-                    measured[setting].cpu_runs += m.cpu_runs
-                else:
-                    measured[setting] = m
-                say(
-                    f"[{round_ + 1}/{repeat}] {setting.describe()}: {m.seconds:.3f} s, "
-                    f"{m.rays['total']:,} rays"
-                )
-        for m in measured.values():
-            m.seconds = statistics.median(m.runs)
-            m.cpu_seconds = statistics.median(m.cpu_runs)
+        if scheduler is None:
+            ref_setting, ref_image, ref_seconds, ref_rays = _reference(
+                world, reference, quick=quick, size=size, workers=workers
+            )
+            if ref_setting is not None:
+                say(f"reference: {ref_setting.describe()}: {ref_seconds:.2f} s, {ref_rays:,} rays")
+            measured = _measure_here(world, settings, size, repeat, workers, say)
+        else:
+            ref_setting, ref_image = _reference_setting(world, reference, quick=quick, size=size)
+            on_cluster = _measure_on_cluster(
+                world, ref_setting, settings, size, repeat, scheduler, workers, timeout, say
+            )
+            ref_seconds, ref_rays = math.nan, 0
+            if ref_setting is not None:
+                # The reference is measured once, even where it is also a setting.
+                m = on_cluster.reference
+                ref_image, ref_seconds, ref_rays = m.image, m.runs[0], m.rays["total"]
+            measured = on_cluster.measured
         errors = {setting: compare(m.image, ref_image) for setting, m in measured.items()}
         rows = [_row(knob, s, measured[s], errors[s]) for knob, s in points]
     baseline = for_scene(BASELINE, area_lights=area_lights > 0)
-    base = measured[baseline].image
     bvh_difference = {}
-    for setting, m in measured.items():
-        if setting == replace(baseline, bvh=setting.bvh):
-            d = compare(m.image, base)
-            bvh_difference[setting.bvh] = (d["max_abs"], d["frac_8bit"])
+    if baseline in measured:
+        base = measured[baseline].image
+        for setting, m in measured.items():
+            if setting == replace(baseline, bvh=setting.bvh):
+                d = compare(m.image, base)
+                bvh_difference[setting.bvh] = (d["max_abs"], d["frac_8bit"])
     return Study(
         rows=rows,
         source=world.source,
@@ -320,28 +353,142 @@ def run_study_full(
         warnings=_distinct(caught),
         bvh_difference=bvh_difference,
         area_lights=area_lights,
+        grid=grid,
+        scheduler=None if scheduler is None else _scheduler_name(scheduler),
     )
 
 
-def _reference(world, reference, *, quick, size, workers):
-    """The reference image: given, or rendered once from a (possibly overridden) setting."""
+def _measure_here(world, settings, size, repeat, workers, say) -> dict[Setting, Measurement]:
+    """Every setting rendered ``repeat`` times in this process, in rounds over all of them."""
+    measured: dict[Setting, Measurement] = {}
+    # Repeats go round the whole sweep rather than back to back: a burst of load
+    # from other processes then slows one run of several settings, which the
+    # median drops, instead of every run of one setting.
+    for round_ in range(repeat):
+        for setting in settings:
+            m = measure(world, setting, size=size, repeat=1, workers=workers)
+            if setting in measured:
+                measured[setting].runs += m.runs
+                measured[setting].cpu_runs += m.cpu_runs
+            else:
+                measured[setting] = m
+            say(
+                f"[{round_ + 1}/{repeat}] {setting.describe()}: {m.seconds:.3f} s, "
+                f"{m.rays['total']:,} rays"
+            )
+    for m in measured.values():
+        m.seconds = statistics.median(m.runs)
+        m.cpu_seconds = statistics.median(m.cpu_runs)
+    return measured
+
+
+@dataclass
+class _ClusterMeasurements:
+    measured: dict[Setting, Measurement]
+    reference: Measurement | None
+
+
+def _measure_on_cluster(
+    world, reference, settings, size, repeat, scheduler, workers, timeout, say
+) -> _ClusterMeasurements:
+    """The reference (if a setting) and every setting as one task each on a Dask cluster.
+
+    The world is scattered once to every worker; each task renders its setting
+    ``repeat`` times (the reference once) on one worker, in one process, and
+    returns the measurement, the worker's address and the warnings it recorded,
+    which are issued again here.
+    """
+    from raytracer.cluster import connect, require_distributed, scatter
+
+    distributed = require_distributed()
+    tasks = [(setting, repeat) for setting in settings]
+    if reference is not None:
+        tasks.insert(0, (reference, 1))
+    results: list[Measurement | None] = [None] * len(tasks)
+    with connect(scheduler, workers=workers, timeout=timeout) as client:
+        world_future = scatter(client, world)
+        futures = {
+            # Earlier tasks first: the reference, which every row needs, leads.
+            client.submit(measure_task, world_future, s, size, runs, pure=False, priority=-n): n
+            for n, (s, runs) in enumerate(tasks)
+        }
+        try:
+            for future in distributed.as_completed(futures):
+                m, caught = future.result()
+                n = futures[future]
+                results[n] = m
+                for category, text in caught:
+                    warnings.warn(text, category, stacklevel=2)
+                what = "reference" if reference is not None and n == 0 else "setting"
+                say(
+                    f"{what} {tasks[n][0].describe()}: {m.seconds:.3f} s, "
+                    f"{m.rays['total']:,} rays, on {m.worker}"
+                )
+        finally:
+            client.cancel([*futures, world_future], force=True)
+    ref = results.pop(0) if reference is not None else None
+    return _ClusterMeasurements(dict(zip(settings, results, strict=True)), ref)
+
+
+# Whether this process has rendered yet (see measure_task).
+_warm: list[bool] = []
+
+
+def measure_task(world: World, setting: Setting, size, repeat: int):
+    """A study's task on a Dask worker: :func:`measure` in the worker's process.
+
+    Returns the :class:`Measurement` (its ``worker`` the worker's address) and the
+    warnings raised meanwhile, as ``(category, text)`` pairs.
+    """
+    from raytracer.cluster import _worker_address
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if not _warm:
+            # A worker's first render pays for lazy imports and cold caches: not this
+            # setting's cost (a study run here pays it in the reference, untimed).
+            measure(world, setting, size=(2, 2), repeat=1, workers=1)
+            _warm.append(True)
+        m = measure(world, setting, size=size, repeat=repeat, workers=1)
+    m.worker = _worker_address()
+    return m, [(w.category, str(w.message)) for w in caught]
+
+
+def _scheduler_name(scheduler: Any) -> str:
+    """A scheduler as text: ``"local"``, an address, or a Client's scheduler address."""
+    if isinstance(scheduler, str):
+        return scheduler
+    info = getattr(scheduler, "scheduler", None)
+    return str(getattr(info, "address", scheduler))
+
+
+def _reference_setting(world, reference, *, quick, size):
+    """The reference's setting and no image, or (a reference given as an image) None and it."""
     if reference is not None and not isinstance(reference, Mapping):
         image = np.asarray(reference, dtype=np.float64)
         if image.shape != (size[1], size[0], 3):
             raise ValueError(
                 f"reference image has shape {image.shape}, expected {(size[1], size[0], 3)}"
             )
-        return None, image, math.nan, 0
+        return None, image
     default = for_scene(
         QUICK_REFERENCE if quick else REFERENCE, area_lights=len(world.lights.area_position) > 0
     )
-    setting = replace(default, **dict(reference or {}))
+    return replace(default, **dict(reference or {})), None
+
+
+def _reference(world, reference, *, quick, size, workers):
+    """The reference image: given, or rendered once from a (possibly overridden) setting."""
+    setting, image = _reference_setting(world, reference, quick=quick, size=size)
+    if setting is None:
+        return None, image, math.nan, 0
     m = measure(world, setting, size=size, repeat=1, workers=workers)
     return setting, m.image, m.seconds, m.rays["total"]
 
 
 def _row(knob: str, setting: Setting, m: Measurement, errors: dict[str, float]) -> dict:
-    row = {"knob": knob, "value": getattr(setting, knob), **setting.__dict__}
+    value = grid_label(setting.__dict__) if knob == "grid" else getattr(setting, knob)
+    row = {"knob": knob, "value": value, **setting.__dict__}
     row.update(
         seconds=m.seconds,
         cpu_seconds=m.cpu_seconds,
@@ -353,6 +500,7 @@ def _row(knob: str, setting: Setting, m: Measurement, errors: dict[str, float]) 
         rays_per_second=m.rays["total"] / m.seconds if m.seconds > 0 else math.nan,
     )
     row.update(errors)
+    row["worker"] = m.worker
     return row
 
 

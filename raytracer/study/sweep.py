@@ -6,6 +6,10 @@ accuracy for time. :func:`sweep` varies each knob alone around :data:`BASELINE`;
 the study carries its setting in the columns :data:`SETTING_COLUMNS`, which
 :func:`describe` and :func:`short_label` put into words.
 
+:func:`grid` instead takes the full product of the accuracy knobs (samples per
+pixel x depth x light samples x precision), so that the Pareto front and the
+cheapest setting per quality level are found over combinations.
+
 The light samples matter only where the scene has an area light: for a scene
 without one, :func:`sweep` leaves that knob out and every setting's
 ``light_samples`` is None (the renderer's default, which then changes nothing),
@@ -162,6 +166,61 @@ def sweep(*, quick: bool = False, area_lights: bool = False) -> list[tuple[str, 
         values["light_samples"] = QUICK_LIGHT_SAMPLES if quick else LIGHT_SAMPLES
     base = for_scene(BASELINE, area_lights=area_lights)
     return [(knob, replace(base, **{knob: v})) for knob, vs in values.items() for v in vs]
+
+
+# The knobs a grid study combines, in the order its settings are listed.
+GRID_KNOBS = ("spp", "depth", "light_samples", "dtype")
+
+
+def grid(*, quick: bool = False, area_lights: bool = False) -> list[tuple[str, Setting]]:
+    """The settings of a grid study: every combination of the knobs that trade accuracy.
+
+    Samples per pixel x bounce depth x light samples (only where the scene has an
+    area light) x precision, each over the values :func:`sweep` takes it through;
+    regular sampling and the default BVH throughout (jitter and the BVH are no
+    accuracy-for-time trade along these axes: the BVH changes only time, and
+    jitter only the kind of error).
+
+    Returns
+    -------
+    list of (str, Setting)
+        ``("grid", setting)`` pairs, spp slowest, precision fastest.
+
+    Examples
+    --------
+    >>> points = grid(quick=True)
+    >>> len(points), points[0][1].describe()
+    (18, 'spp 1, depth 0, float32, regular, BVH default')
+    >>> len(grid(quick=True, area_lights=True)), len(grid()), len(grid(area_lights=True))
+    (54, 84, 336)
+    """
+    spp = QUICK_SPP if quick else SPP
+    depths = QUICK_DEPTHS if quick else DEPTHS
+    light: tuple = (QUICK_LIGHT_SAMPLES if quick else LIGHT_SAMPLES) if area_lights else (None,)
+    return [
+        ("grid", Setting(spp=s, depth=d, dtype=dtype, light_samples=n))
+        for s in spp
+        for d in depths
+        for n in light
+        for dtype in DTYPES
+    ]
+
+
+def grid_label(row: Mapping[str, Any]) -> str:
+    """A grid setting in a few words: the values of the knobs a grid combines.
+
+    Examples
+    --------
+    >>> grid_label({"spp": 16, "depth": 3, "dtype": "float32", "light_samples": None})
+    'spp 16, depth 3, float32'
+    >>> grid_label({"spp": 1, "depth": 0, "dtype": "float64", "light_samples": 4})
+    'spp 1, depth 0, 4 light samples, float64'
+    """
+    text = f"spp {row['spp']}, depth {row['depth']}"
+    n = row.get("light_samples")
+    if n is not None:
+        text += f", {n} light sample{'' if n == 1 else 's'}"
+    return f"{text}, {row['dtype']}"
 
 
 def setting_of(row: Mapping[str, Any]) -> tuple:
