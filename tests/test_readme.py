@@ -18,11 +18,12 @@ def test_the_python_example_runs_as_written(monkeypatch):
         exec(compile(block, "README.md", "exec"), {"help": lambda *_: None})
 
 
-@pytest.mark.parametrize("page", ["README.md", *sorted(os.listdir(ROOT / "docs"))])
+PAGES = sorted(name for name in os.listdir(ROOT / "docs") if name.endswith(".md"))
+
+
+@pytest.mark.parametrize("page", ["README.md", *PAGES])
 def test_relative_links_resolve_inside_the_repository(page):
     path = ROOT / page if page == "README.md" else ROOT / "docs" / page
-    if path.suffix != ".md":
-        pytest.skip("not a page")
     for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", path.read_text()):
         if re.match(r"[a-z]+://", target):
             continue
