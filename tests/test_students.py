@@ -7,9 +7,7 @@ render without error, with a finite image that is not all black, and give no war
 those :data:`WARNINGS` expects of it: a warning that a command or key is unknown means a
 feature the file uses is not read.
 
-Files that use a feature another part of issue 16 adds are marked ``xfail`` with
-``strict=False``, the reason naming the feature: they fail with a clear error until it
-lands, and pass (XPASS) from then on. The module is skipped without ``../shared``.
+The module is skipped without ``../shared``.
 """
 
 from __future__ import annotations
@@ -42,25 +40,9 @@ WARNINGS = {
     ],
 }
 
-# Files that need a feature of issue 16 that other work adds (reason: the feature).
-PENDING = {
-    "mzinger+RayTracer/tests/city.scd": (
-        "OBJ with MTL, (Mtllib ...) and (MatMesh ...) (issue 16 item 2), with paths relative"
-        " to the repository's root found through --include-path (issue 16 item 7)"
-    ),
-    "mzinger+RayTracer/cs148.scd": 'textures, (texture "file.png") (issue 16 item 1)',
-    "Aakash1312+RayTracer/data/cylinder.scd": "the Cylinder primitive (SPEC.md section 9)",
-    "Aakash1312+RayTracer/data/lens.scd": "the Lens primitive (SPEC.md section 9)",
-}
-
 
 def _params():
-    names = [p.relative_to(STUDENTS).as_posix() for p in student_files()]
-    marks = {
-        name: pytest.mark.xfail(reason=f"needs {reason}", strict=False)
-        for name, reason in PENDING.items()
-    }
-    return [pytest.param(n, marks=marks[n]) if n in marks else n for n in names]
+    return [p.relative_to(STUDENTS).as_posix() for p in student_files()]
 
 
 @pytest.mark.parametrize("name", _params())
@@ -81,7 +63,7 @@ def test_student_file_renders(name):
 def test_the_corpus_is_there_and_every_table_entry_names_a_file():
     names = {p.relative_to(STUDENTS).as_posix() for p in student_files()}
     assert len(names) >= 11
-    assert set(WARNINGS) <= names and set(PENDING) <= names
+    assert set(WARNINGS) <= names
     from benchmarks.contact_sheet import OPTIONS
 
     assert set(OPTIONS) <= names
