@@ -380,7 +380,7 @@ def kind_throughput(rays: int = 1 << 14, seed: int = 15) -> dict:
                 },
             }
     measured = {row[1] for row in KIND_ROWS}
-    out["unmeasured"] = [k.name for k in registry.kinds() if k.name not in measured]
+    out["unmeasured"] = [k.name for k in registry.load_all() if k.name not in measured]
     return out
 
 

@@ -68,14 +68,14 @@ __all__ = ["load_scene", "parse_scene"]
 _NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _NAME = re.compile(r"[A-Za-z0-9_]+")
 
-# The format's own commands; the primitive kinds add theirs (registry.kinds()).
+# The format's own commands; the primitive kinds add theirs (registry.commands()).
 _OWN_COMMANDS = ("Material", "Light", "Camera", "G", "Render", "Mtllib", "MatMesh")
 
 
 def _commands() -> tuple[str, ...]:
     from raytracer.shapes import registry
 
-    return (*_OWN_COMMANDS[:1], *(k.command for k in registry.kinds()), *_OWN_COMMANDS[1:])
+    return (*_OWN_COMMANDS[:1], *registry.commands(), *_OWN_COMMANDS[1:])
 
 
 # The Berkeley material keywords and the Stanford ones they stand for.

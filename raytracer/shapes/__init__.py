@@ -14,7 +14,8 @@
   :mod:`~raytracer.shapes.cone` (sharing :mod:`~raytracer.shapes.axial`),
   :mod:`~raytracer.shapes.lens`, :mod:`~raytracer.shapes.quadric`,
   :mod:`~raytracer.shapes.torus` and :mod:`~raytracer.shapes.superquadric`,
-  each with its kernel in a ``*_kernel`` module.
+  each with its kernel in a ``*_kernel`` module. These six are imported the first
+  time a scene uses their command (:data:`~raytracer.shapes.registry.LAZY`).
 
 Global primitive ids number the world's kinds in the order of
 :data:`~raytracer.shapes.registry.BUILT_IN` (spheres first, in world order, then
@@ -24,25 +25,6 @@ triangles, then the section 9 kinds), then any plugin kinds.
 from raytracer.shapes import registry  # isort: skip
 from raytracer.shapes import sphere_set  # isort: skip
 from raytracer.shapes import mesh_set  # isort: skip
-from raytracer.shapes import cylinder  # isort: skip
-from raytracer.shapes import cone  # isort: skip
-from raytracer.shapes import torus  # isort: skip
-from raytracer.shapes import lens  # isort: skip
-from raytracer.shapes import quadric  # isort: skip
-from raytracer.shapes import superquadric  # isort: skip
 from raytracer.shapes.base import Shape, ShapeSet, Surface
 
-__all__ = [
-    "Shape",
-    "ShapeSet",
-    "Surface",
-    "cone",
-    "cylinder",
-    "lens",
-    "mesh_set",
-    "quadric",
-    "registry",
-    "sphere_set",
-    "superquadric",
-    "torus",
-]
+__all__ = ["Shape", "ShapeSet", "Surface", "mesh_set", "registry", "sphere_set"]

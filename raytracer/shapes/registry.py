@@ -18,6 +18,7 @@ renderer needs to know a kind exists: a plugin kind defined outside
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -106,6 +107,17 @@ class ShapeKind:
 
 _KINDS: dict[str, ShapeKind] = {}
 
+# The kinds of docs/contract.md section 9, each imported the first time a scene uses
+# its command: a render that uses none of them does not pay for importing them.
+LAZY = {
+    "Cylinder": "raytracer.shapes.cylinder",
+    "Cone": "raytracer.shapes.cone",
+    "Lens": "raytracer.shapes.lens",
+    "Quadric": "raytracer.shapes.quadric",
+    "Torus": "raytracer.shapes.torus",
+    "Superquadric": "raytracer.shapes.superquadric",
+}
+
 
 def register(kind: ShapeKind) -> ShapeKind:
     """Add a kind (or replace the kind of the same name); returns it.
@@ -138,10 +150,28 @@ def kinds() -> tuple[ShapeKind, ...]:
 
 
 def for_command(command: str) -> ShapeKind | None:
-    """The kind a scene command defines, or None."""
+    """The kind a scene command defines (importing its module if need be), or None."""
+    if command in LAZY:
+        importlib.import_module(LAZY[command])
     return next((k for k in kinds() if k.command == command), None)
 
 
+def commands() -> tuple[str, ...]:
+    """Every kind's scene command, registered or to be imported on first use."""
+    known = tuple(k.command for k in kinds())
+    return (*known, *(c for c in LAZY if c not in known))
+
+
+def load_all() -> tuple[ShapeKind, ...]:
+    """Import every built-in kind now (a benchmark or a listing wants them all); the kinds."""
+    for module in LAZY.values():
+        importlib.import_module(module)
+    return kinds()
+
+
 def for_definition(definition: Any) -> ShapeKind | None:
-    """The kind a scene-model definition belongs to, or None (lights, groups, ...)."""
+    """The kind a scene-model definition belongs to, or None (lights, groups, ...).
+
+    A kind not yet imported can have no definitions: they are made by its reader.
+    """
     return next((k for k in kinds() if isinstance(definition, k.definition)), None)
