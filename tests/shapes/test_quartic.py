@@ -49,9 +49,11 @@ def monic(roots) -> np.ndarray:
 def test_largest_cubic_root_with_three_real_roots(roots):
     _, a, b, c = monic(roots)
     found = largest_cubic_root(np.array([a]), np.array([b]), np.array([c]))[0]
-    gap = max(roots) - sorted(roots)[1]
-    # A double or triple largest root is only determined to about eps^(1/2) or eps^(1/3).
-    tolerance = 1e-12 if gap > 1e-2 else 2e-5
+    low, middle, top = sorted(roots)
+    gap = top - middle
+    # A double or triple largest root is only determined to about eps^(1/2) or eps^(1/3);
+    # a simple one to the cubic's rounding over its slope there, (top - middle)(top - low).
+    tolerance = max(1e-12, 4e-15 / (gap * (top - low))) if gap > 1e-2 else 2e-5
     assert found == pytest.approx(max(roots), abs=tolerance)
 
 
