@@ -19,18 +19,20 @@ import bisect
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer import textures, transforms
+from raytracer import transforms
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
 from raytracer.scene import model
 from raytracer.shapes import registry
 from raytracer.shapes.base import ShapeSet
-from raytracer.textures import TextureTable
+
+if TYPE_CHECKING:
+    from raytracer.textures import TextureTable
 
 # The most objects a scene may expand to unless flatten() is told otherwise
 # (--max-primitives): every primitive (each triangle of a mesh), light and camera
@@ -246,6 +248,18 @@ class _Collector:
     placed: dict[str, tuple[list[int], list[model.Instance]]] = field(default_factory=dict)
 
 
+def _texture_table(materials: list) -> TextureTable | None:
+    """The materials' texture images (:func:`raytracer.textures.table`), None without any.
+
+    The texture module (and imageio behind it) is imported only for a scene that has one.
+    """
+    if all(getattr(m, "texture", None) is None for m in materials):
+        return None
+    from raytracer import textures
+
+    return textures.table(materials)
+
+
 def flatten(
     scene: model.Scene, *, smooth: bool = False, max_primitives: int | None = None
 ) -> World:
@@ -301,7 +315,7 @@ def flatten(
         lights=_light_set(out),
         camera=out.camera,
         source=str(scene.path),
-        textures=textures.table(materials),
+        textures=_texture_table(materials),
     )
 
 
