@@ -132,10 +132,10 @@ def test_outside_the_range_the_load_says_where(tmp_path, name, v):
     assert "outside the supported range" in error.message or "beyond" in error.message
 
 
-def test_a_scene_scaled_to_the_edges_of_the_range_renders_the_same():
+def test_a_scene_scaled_to_the_edges_of_the_range_renders_the_same(tmp_path):
     images = []
     for k in ("1e-45", "1", "1e45"):
-        text = construct("whole scene", k, Path("."))
+        text = construct("whole scene", k, tmp_path)
         with np.errstate(all="raise", under="ignore"):
             images.append(raytracer.render(parse_scene(text), size=(16, 16), spp=1))
     assert (images[1] > 0).any()
