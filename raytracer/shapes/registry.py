@@ -8,9 +8,11 @@ A kind is registered once, with :func:`register`, as a :class:`ShapeKind`:
   definitions with its world matrix, and at the end returns the kind's
   :class:`~raytracer.shapes.base.ShapeSet`.
 
-The world is then the tuple of the non-empty sets, in registration order (the
-built-in spheres, then triangle meshes, then kinds registered from outside the
-package); global primitive ids are offsets into that tuple. Nothing else in the
+The world is then the tuple of the non-empty sets, in the order of
+:data:`BUILT_IN` (spheres, triangle meshes, then the kinds of docs/contract.md
+section 9, which register themselves when their module is first imported, see
+:data:`LAZY`), then kinds registered from outside the package; global primitive
+ids are offsets into that tuple. Nothing else in the
 renderer needs to know a kind exists: a plugin kind defined outside
 ``raytracer/`` renders, casts shadows and is accelerated like the built-in ones
 (``tests/test_plugin_shape.py`` shows one).
