@@ -37,7 +37,7 @@ from raytracer.shapes.axial_kernel import (
     press_roots,
     surface,
 )
-from raytracer.shapes.base import Surface, box_spheres, cast_floats
+from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = [
     "AxialCollector",
@@ -137,8 +137,7 @@ class AxialSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any primitive's box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The smallest semi-axis of any primitive's frame (radius or height, as placed)."""
@@ -345,12 +344,9 @@ class AxialCollector:
                 empty, empty.copy(), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool)
             )
         world = np.array(self.world)
-        linear_inv = np.linalg.inv(world[:, :, :3])
-        # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-        offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
         return self.set_type(
             world_from_object=world,
-            object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+            object_from_world=affine_inverses(world),
             material=np.array(self.material, dtype=np.intp),
             open=np.array(self.open, dtype=bool),
         )

@@ -214,3 +214,30 @@ def box_spheres(lo: NDArray, hi: NDArray) -> tuple[NDArray, NDArray]:
     ([1.0, 1.0, 1.0], [1.732051])
     """
     return (0.5 * (lo + hi)).T, 0.5 * np.linalg.norm(hi - lo, axis=1)
+
+
+def box_extent(lo: NDArray, hi: NDArray) -> float:
+    """The largest absolute coordinate of boxes ``(lo, hi)``, each ``(P, 3)`` (0 if none).
+
+    Examples
+    --------
+    >>> box_extent(np.array([[-3.0, 0.0, 1.0]]), np.array([[2.0, 1.0, 1.5]]))
+    3.0
+    """
+    return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+
+
+def affine_inverses(world: NDArray) -> NDArray:
+    """The inverses of affine maps given by their top rows ``(P, 3, 4)``, as top rows.
+
+    ``x_obj = L^-1 (x - c) = L^-1 x - L^-1 c`` for ``x = L x_obj + c``.
+
+    Examples
+    --------
+    >>> m = np.array([[[2.0, 0, 0, 1], [0, 4.0, 0, 0], [0, 0, 1.0, -3]]])
+    >>> affine_inverses(m)[0].tolist()
+    [[0.5, 0.0, 0.0, -0.5], [0.0, 0.25, 0.0, -0.0], [0.0, 0.0, 1.0, 3.0]]
+    """
+    linear_inv = np.linalg.inv(world[:, :, :3])
+    offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
+    return np.concatenate([linear_inv, offset[:, :, None]], axis=2)

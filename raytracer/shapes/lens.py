@@ -26,7 +26,7 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer import transforms
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import lens_kernel, registry
-from raytracer.shapes.base import Shape, box_spheres, cast_floats
+from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = ["Lens", "LensSet", "Lenses", "read_lens"]
 
@@ -120,8 +120,7 @@ class LensSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any lens's box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The thinnest lens's thickness, at its shortest world scale."""
@@ -249,12 +248,9 @@ class _Collector:
             empty = np.zeros((0, 3, 4))
             return LensSet(empty, empty.copy(), np.zeros(0), np.zeros(0, dtype=np.intp))
         world = np.array(self.world)
-        linear_inv = np.linalg.inv(world[:, :, :3])
-        # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-        offset = -np.einsum("pij,pj->pi", linear_inv, world[:, :, 3])
         return LensSet(
             world_from_object=world,
-            object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+            object_from_world=affine_inverses(world),
             k=np.array(self.k),
             material=np.array(self.material, dtype=np.intp),
         )

@@ -45,7 +45,7 @@ from numpy.typing import DTypeLike, NDArray
 
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import quadric_kernel, registry
-from raytracer.shapes.base import Shape, box_spheres, cast_floats
+from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = ["Quadric", "QuadricSet", "Quadrics", "is_convex", "range_in_box", "read_quadric"]
 
@@ -244,8 +244,7 @@ class QuadricSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any quadric's box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """Half the shortest side of any clipping box, at its shortest world scale."""
@@ -434,12 +433,9 @@ class _Collector:
                 np.zeros(0, dtype=np.intp),
             )
         world = np.array(self.world)
-        linear_inv = np.linalg.inv(world[:, :, :3])
-        # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-        offset = -np.einsum("pij,pj->pi", linear_inv, world[:, :, 3])
         return QuadricSet(
             world_from_object=world,
-            object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+            object_from_world=affine_inverses(world),
             coeffs=np.array(self.coeffs),
             box=np.array(self.box, dtype=np.float64),
             convex=np.array(self.convex, dtype=bool),

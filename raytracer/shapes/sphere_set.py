@@ -26,7 +26,7 @@ from raytracer import transforms
 from raytracer.errors import SceneError
 from raytracer.scene import model
 from raytracer.shapes import ellipsoids, registry, spheres
-from raytracer.shapes.base import Surface, box_spheres, cast_floats
+from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = ["Ellipsoids", "RoundSpheres", "SphereSet", "round_spheres"]
 
@@ -73,8 +73,7 @@ class SphereSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any sphere's box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The smallest semi-axis of any sphere."""
@@ -326,12 +325,9 @@ class _Collector:
             empty = np.zeros((0, 3, 4))
             return SphereSet(empty, empty.copy(), np.zeros(0, dtype=np.intp))
         world = np.array(self.world)
-        linear_inv = np.linalg.inv(world[:, :, :3])
-        # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-        offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
         return SphereSet(
             world_from_object=world,
-            object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+            object_from_world=affine_inverses(world),
             material=np.array(self.material, dtype=np.intp),
         )
 

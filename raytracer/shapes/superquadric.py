@@ -33,7 +33,7 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import registry
 from raytracer.shapes import superquadric_kernel as kernel
-from raytracer.shapes.base import Surface, box_spheres, cast_floats
+from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = ["SuperquadricDefinition", "SuperquadricSet", "Superquadrics", "support"]
 
@@ -131,8 +131,7 @@ class SuperquadricSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The smallest semi-axis times the solid's smallest radius (its spikes' waist)."""
@@ -277,9 +276,7 @@ class _Collector:
         world = np.array(self.world, dtype=float).reshape(-1, 3, 4)
         en = np.array(self.exponents, dtype=float).reshape(-1, 2)
         if len(world):
-            linear_inv = np.linalg.inv(world[:, :, :3])
-            offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
-            inverse = np.concatenate([linear_inv, offset[:, :, None]], axis=2)
+            inverse = affine_inverses(world)
         else:
             inverse = world.copy()
         return SuperquadricSet(

@@ -40,7 +40,7 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer import transforms
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import registry, torus_kernel
-from raytracer.shapes.base import Surface, cast_floats
+from raytracer.shapes.base import Surface, affine_inverses, box_extent, cast_floats
 
 __all__ = ["Tori", "Torus", "TorusSet", "read_torus"]
 
@@ -121,8 +121,7 @@ class TorusSet:
 
     def extent(self) -> float:
         """The largest absolute coordinate of any torus's box."""
-        lo, hi = self.bounds()
-        return float(max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)))
+        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The thinnest tube: ``minor`` times the map's smallest stretch."""
@@ -287,12 +286,9 @@ class _Collector:
             empty = np.zeros((0, 3, 4))
             return TorusSet(empty, empty.copy(), np.zeros(0), np.zeros(0), np.zeros(0, np.intp))
         world = np.array(self.world)
-        linear_inv = np.linalg.inv(world[:, :, :3])
-        # x_obj = L^-1 (x - c) = L^-1 x - L^-1 c
-        offset = -np.einsum("sij,sj->si", linear_inv, world[:, :, 3])
         return TorusSet(
             world_from_object=world,
-            object_from_world=np.concatenate([linear_inv, offset[:, :, None]], axis=2),
+            object_from_world=affine_inverses(world),
             major=np.array(self.major),
             minor=np.array(self.minor),
             material=np.array(self.material, dtype=np.intp),
