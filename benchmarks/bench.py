@@ -172,16 +172,16 @@ def plan_savings(scene: Path, size: tuple[int, int], spp: int) -> dict:
     """Rays and seconds with the effects plan and with every pass forced on.
 
     The world is flattened once and rendered in this process twice, with the same
-    :class:`~raytracer.settings.RenderSettings` but ``exhaustive``, so the two
+    :class:`~raytracer.core.settings.RenderSettings` but ``exhaustive``, so the two
     differ only by what the plan leaves out; the images must be identical.
     """
-    from raytracer.render import render_full
-    from raytracer.settings import RenderSettings
+    from raytracer.core.settings import RenderSettings
+    from raytracer.jobs.render import render_full
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from raytracer.scene import load_scene
-        from raytracer.world import flatten
+        from raytracer.world.model import flatten
 
         world = flatten(load_scene(scene))
         settings = RenderSettings(size=size, spp=spp, depth=3)
@@ -290,9 +290,9 @@ def kind_throughput(rays: int = 1 << 14, seed: int = 15) -> dict:
 
     For each row of :data:`KIND_ROWS` a scene of 64 primitives (:func:`kind_scene`) is
     read by :func:`raytracer.scene.parse_scene`, flattened by
-    :func:`raytracer.world.flatten` and handed out as :class:`~raytracer.shapes.base.Shape`
-    objects by :func:`raytracer.aggregate.shapes_of`, as the renderer does. Then, best
-    of :data:`KIND_BEST_OF`, in the chunks the renderer uses (:func:`raytracer.dense.chunks`):
+    :func:`raytracer.world.model.flatten` and handed out as :class:`~raytracer.shapes.base.Shape`
+    objects by :func:`raytracer.accel.aggregate.shapes_of`, as the renderer does. Then, best
+    of :data:`KIND_BEST_OF`, in the chunks the renderer uses (:func:`raytracer.accel.dense.chunks`):
 
     * ``intersect_all``: ``rays`` rays, each through a random point of the bounding box
       of a random primitive, from 20 away (outside the grid), against all 64: what the
@@ -309,11 +309,11 @@ def kind_throughput(rays: int = 1 << 14, seed: int = 15) -> dict:
     """
     import numpy as np
 
-    from raytracer.aggregate import shapes_of
-    from raytracer.dense import chunks
+    from raytracer.accel.aggregate import shapes_of
+    from raytracer.accel.dense import chunks
     from raytracer.scene import parse_scene
     from raytracer.shapes import registry
-    from raytracer.world import flatten
+    from raytracer.world.model import flatten
 
     count = KIND_PRIMITIVES
     pairs = count * rays
@@ -738,12 +738,12 @@ def shipped(scene: Path, size: tuple[int, int], spp: int, frames: int = 1) -> di
     task adds its tile (a few hundred bytes) and its result comes back as
     ``height x width x 3`` float64 pixels.
     """
-    from raytracer.cluster import shipped_bytes
-    from raytracer.frames import frame_times
-    from raytracer.render import prepare_job
+    from raytracer.core.settings import RenderSettings
+    from raytracer.jobs.cluster import shipped_bytes
+    from raytracer.jobs.frames import frame_times
+    from raytracer.jobs.render import prepare_job
     from raytracer.scene import load_scene
-    from raytracer.settings import RenderSettings
-    from raytracer.world import flatten
+    from raytracer.world.model import flatten
 
     settings = RenderSettings(size=size, spp=spp)
     with warnings.catch_warnings():
@@ -773,7 +773,7 @@ def steady_state(scene: Path, frames: int, size: tuple[int, int], repeat: int) -
 
     import distributed
 
-    from raytracer.frames import iter_frames
+    from raytracer.jobs.frames import iter_frames
 
     options = {"size": size, "spp": 4, "workers": 2}
     times = f"0:1:{frames}"

@@ -38,8 +38,8 @@ from pathlib import Path
 import numpy as np
 
 import raytracer
-from raytracer.errors import SceneError
-from raytracer.film import to_8bit
+from raytracer.core.errors import SceneError
+from raytracer.io.images import to_8bit
 from raytracer.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]

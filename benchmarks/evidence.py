@@ -27,7 +27,7 @@ Methods (columns):
 * **+1e-4 n**: the textbook solver; spawned rays start ``1e-4`` along the normal;
 * **this**: :func:`raytracer.shapes.spheres.intersect` and ``surface`` (Hearn-Baker
   discriminant, Press roots, re-projected point, error band), spawned rays from
-  :func:`raytracer.hits.offset_origin` (the offset of ``SurfaceHits.spawn``) with
+  :func:`raytracer.core.hits.offset_origin` (the offset of ``SurfaceHits.spawn``) with
   ``t_min = band``, as the integrator makes them; :mod:`raytracer.shapes.ellipsoids`
   for HC9.
 
@@ -58,7 +58,7 @@ import mpmath as mp
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.hits import offset_origin
+from raytracer.core.hits import offset_origin
 from raytracer.shapes import ellipsoids, spheres
 
 METHODS = ("textbook", "t_min = 1e-4", "+1e-4 n", "this")

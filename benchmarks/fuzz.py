@@ -19,7 +19,7 @@ byte             a random byte inserted (control characters, bytes that are not 
 truncate         the file cut at a random point
 ===============  ===================================================================
 
-and is rendered at 16x16, 1 sample per pixel, by :func:`raytracer.cli.main` in this
+and is rendered at 16x16, 1 sample per pixel, by :func:`raytracer.cli.main.main` in this
 process, with a time limit per mutant. The outcome is counted as one of
 
 * **rendered**: exit status 0;
@@ -48,7 +48,7 @@ import traceback
 from collections import Counter
 from pathlib import Path
 
-from raytracer.cli import main
+from raytracer.cli.main import main
 from raytracer.scene.lexer import TokenKind, tokenize
 
 _EXTREMES = ("1e308", "-1e308", "1e-308", "1e51", "1e50", "-1e50", "0", "-0", "1e999", "1e-50")

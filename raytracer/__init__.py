@@ -13,17 +13,18 @@ The public surface:
   renderer itself calls.
 """
 
-# _startup first: Ctrl-C while NumPy imports ends `python -m raytracer` quietly.
-from raytracer import _startup, shading  # noqa: F401
-from raytracer.aggregate import Aggregate
-from raytracer.errors import RenderWarning, SceneError, SceneWarning
-from raytracer.frames import render_frames
-from raytracer.hits import SurfaceHits
-from raytracer.intersect import cast_rays
-from raytracer.render import render, render_full, render_terms
+# The start-up guard first: Ctrl-C while NumPy imports ends `python -m raytracer` quietly.
+import raytracer.core.startup  # noqa: F401
+from raytracer.accel.aggregate import Aggregate
+from raytracer.accel.cast import cast_rays
+from raytracer.core.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.core.hits import SurfaceHits
+from raytracer.core.settings import RenderSettings
+from raytracer.integrator import shading
+from raytracer.jobs.frames import render_frames
+from raytracer.jobs.render import render, render_full, render_terms
 from raytracer.scene import load_scene, parse_scene
-from raytracer.settings import RenderSettings
-from raytracer.world import World, flatten
+from raytracer.world.model import World, flatten
 
 __version__ = "0.1.0"
 

@@ -2,6 +2,6 @@
 
 import sys
 
-from raytracer.cli import main
+from raytracer.cli.main import main
 
 sys.exit(main())

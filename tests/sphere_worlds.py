@@ -1,7 +1,7 @@
 """Worlds of unit spheres built straight from ``(S, 3, 4)`` maps, for the geometry tests.
 
 Exact control over every matrix, with no scene file in between; the inverses are
-taken as :func:`raytracer.world.flatten` takes them.
+taken as :func:`raytracer.world.model.flatten` takes them.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from raytracer.shapes.sphere_set import SphereSet
-from raytracer.world import CameraRig, LightSet, MaterialTable, World
+from raytracer.world.model import CameraRig, LightSet, MaterialTable, World
 
 
 def make_world(world_from_object, dtype=np.float64) -> World:

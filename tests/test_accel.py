@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from sphere_worlds import make_world
 from test_aggregate import make_segments, normalize, random_rays, random_scene, segments
 
-from raytracer import accel
+from raytracer.accel import bvh as accel
 
 # --------------------------------------------------------------------------------------
 # accel.traverse against exact arithmetic

@@ -25,11 +25,12 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 
-from raytracer import accel, dense
-from raytracer.aggregate import Aggregate, shapes_of
-from raytracer.hits import NO_HIT
-from raytracer.rays import Rays, ShadowBatch
-from raytracer.tree import SORT_MIN, Tree
+from raytracer.accel import bvh as accel
+from raytracer.accel import dense
+from raytracer.accel.aggregate import Aggregate, shapes_of
+from raytracer.accel.tree import SORT_MIN, Tree
+from raytracer.core.hits import NO_HIT
+from raytracer.core.rays import Rays, ShadowBatch
 
 SCENES = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -328,7 +329,7 @@ def test_first_minimum_is_argmin_along_the_first_axis(rows, cols, seed):
 def glass_cloud(rng, count):
     """A scene of ``count`` spheres, each of one of four materials (mt 0, .3, .6, 1)."""
     from raytracer.scene import parse_scene
-    from raytracer.world import flatten
+    from raytracer.world.model import flatten
 
     spheres = []
     for i in range(count):

@@ -7,8 +7,8 @@ P(u, v) = (1-u)[(1-v) LL + v UL] + u[(1-v) LR + v UR],   direction = P - e
 import numpy as np
 import pytest
 
-from raytracer.camera import BLOCK, Tile, block_order, camera_rays
-from raytracer.world import CameraRig
+from raytracer.integrator.camera import BLOCK, Tile, block_order, camera_rays
+from raytracer.world.model import CameraRig
 
 
 def rig(eye, ll, lr, ul, ur):

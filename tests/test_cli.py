@@ -1,6 +1,6 @@
 """The command line, ``python -m raytracer SCENE OUT`` (issue 2 item 5, issue 4 item 2).
 
-Most tests run :func:`raytracer.cli.main` in-process; two run the real module in a
+Most tests run :func:`raytracer.cli.main.main` in-process; two run the real module in a
 subprocess.
 """
 
@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 import raytracer
-from raytracer.cli import build_parser, main
-from raytracer.errors import SceneError
-from raytracer.film import to_8bit
+from raytracer.cli.main import build_parser, main
+from raytracer.core.errors import SceneError
+from raytracer.io.images import to_8bit
 from raytracer.scene import load_scene
 
 # The module (raytracer.render is the function of that name).
-render_module = importlib.import_module("raytracer.render")
+render_module = importlib.import_module("raytracer.jobs.render")
 
 # A sphere filling the middle of the view, ambient and directional light; values above 1
 # in the middle (the ambient light is bright) so that .npy shows it is not clipped.
@@ -230,7 +230,7 @@ def test_a_failed_render_leaves_an_existing_output_untouched(capsys, tmp_path):
 def test_a_failed_write_leaves_no_part_file_and_the_old_output(
     capsys, scene_file, tmp_path, monkeypatch
 ):
-    image_io = importlib.import_module("raytracer.image_io")
+    image_io = importlib.import_module("raytracer.io.images")
 
     def disk_full(image):
         raise OSError(28, "No space left on device")

@@ -17,11 +17,11 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 import raytracer  # noqa: E402
-from raytracer.cli import main  # noqa: E402
-from raytracer.cluster import ClusterError, connect, shipped_bytes  # noqa: E402
-from raytracer.frames import iter_frames, render_frames  # noqa: E402
-from raytracer.render import prepare_job, tile_grid  # noqa: E402
-from raytracer.settings import RenderSettings  # noqa: E402
+from raytracer.cli.main import main  # noqa: E402
+from raytracer.core.settings import RenderSettings  # noqa: E402
+from raytracer.jobs.cluster import ClusterError, connect, shipped_bytes  # noqa: E402
+from raytracer.jobs.frames import iter_frames, render_frames  # noqa: E402
+from raytracer.jobs.render import prepare_job, tile_grid  # noqa: E402
 
 pytestmark = pytest.mark.cluster
 SCENES = Path(__file__).resolve().parents[1] / "scenes"

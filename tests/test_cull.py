@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from sphere_worlds import make_world
 from test_aggregate import normalize
 
-from raytracer.aggregate import BVH_THRESHOLD, Aggregate, shapes_of
-from raytracer.cull import TangentPlanes, Walls, wall_spheres
-from raytracer.dense import Dense
-from raytracer.rays import Rays, ShadowBatch
+from raytracer.accel.aggregate import BVH_THRESHOLD, Aggregate, shapes_of
+from raytracer.accel.cull import TangentPlanes, Walls, wall_spheres
+from raytracer.accel.dense import Dense
+from raytracer.core.rays import Rays, ShadowBatch
 from raytracer.shapes import spheres
 
 CASES = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -1,12 +1,12 @@
-"""Reading the files a scene names: raytracer.files (issue 18 items 3 and 8, issue 16 item 7)."""
+"""Reading the files a scene names: raytracer.io.files (issue 18 items 3 and 8, issue 16 item 7)."""
 
 import os
 import stat
 
 import pytest
 
-from raytracer.errors import Location, SceneError
-from raytracer.files import FileAccess, describe_kind, read_regular
+from raytracer.core.errors import Location, SceneError
+from raytracer.io.files import FileAccess, describe_kind, read_regular
 from raytracer.scene import load_scene, parse_scene
 
 AT = Location("s.scd", 3, 14)

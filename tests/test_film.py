@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from raytracer.camera import Tile
-from raytracer.film import box_reduce, to_8bit
+from raytracer.integrator.camera import Tile
+from raytracer.integrator.film import box_reduce
+from raytracer.io.images import to_8bit
 
 
 def reference_box(samples, tile, k):

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import raytracer
-from raytracer.animation_io import Output, check_output, write_frames
-from raytracer.cli import main
-from raytracer.frames import (
+from raytracer.cli.main import main
+from raytracer.io.animations import Output, check_output, write_frames
+from raytracer.jobs.frames import (
     FrameError,
     FrameRange,
     frame_name,

@@ -1,11 +1,11 @@
-"""raytracer.hits: the hit records, and where spawned rays leave a surface from."""
+"""raytracer.core.hits: the hit records, and where spawned rays leave a surface from."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from raytracer.hits import Hits, SurfaceHits, offset_origin
+from raytracer.core.hits import Hits, SurfaceHits, offset_origin
 
 
 def points(*ps, dtype=np.float64):

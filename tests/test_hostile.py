@@ -558,7 +558,7 @@ def test_safe_mode_renders_files_from_the_include_path(submission):
 
 
 def test_a_floating_point_warning_that_gets_through_is_one_sentence(capsys):
-    from raytracer import cli
+    from raytracer.cli import main as cli
 
     cli._numeric["reported"] = False
     for _ in range(3):

@@ -7,8 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from raytracer.film import to_8bit
-from raytracer.image_io import png_bytes, write_image
+from raytracer.io.images import png_bytes, to_8bit, write_image
 
 
 @settings(max_examples=40, deadline=None)

@@ -1,4 +1,4 @@
-"""Signals and time limits: raytracer.interrupts and the render's worker pool (issue 18 item 5).
+"""Signals and time limits: raytracer.core.interrupts and the render's worker pool.
 
 The end-to-end cases (a real ``python -m raytracer`` interrupted at 0.1 s and 2 s)
 are in test_hostile.py.
@@ -12,11 +12,11 @@ import time
 
 import pytest
 
-from raytracer import interrupts
+from raytracer.core import interrupts
 from raytracer.scene import parse_scene
 
 # The module (raytracer.render is also the function of that name).
-render_module = importlib.import_module("raytracer.render")
+render_module = importlib.import_module("raytracer.jobs.render")
 
 SCENE = """(Material m (color 1 0 0) (ma .2) (ml .8))
 (Sphere s (material m))

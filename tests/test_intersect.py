@@ -1,12 +1,12 @@
-"""raytracer.intersect: the public ray cast, component-major like the shading terms."""
+"""raytracer.accel.cast: the public ray cast, component-major like the shading terms."""
 
 import numpy as np
 import pytest
 
 import raytracer
-from raytracer import shading
+from raytracer.integrator import shading
 from raytracer.scene import parse_scene
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 BALL = """
 (Material m (color 1 .5 .25) (ml 1))

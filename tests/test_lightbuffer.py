@@ -20,19 +20,19 @@ from hypothesis import strategies as st
 from sphere_worlds import make_world
 from test_aggregate import normalize, random_scene
 
-from raytracer import tree
-from raytracer.aggregate import Aggregate, shapes_of
-from raytracer.cull import Walls
-from raytracer.dense import Dense
-from raytracer.hits import NO_HIT
-from raytracer.lightbuffer import GROW, LONG_LIST, LightBuffer, ParallelBuffer
-from raytracer.lights import area, area_offsets
-from raytracer.rays import Rays, ShadowBatch
+from raytracer.accel import tree
+from raytracer.accel.aggregate import Aggregate, shapes_of
+from raytracer.accel.cull import Walls
+from raytracer.accel.dense import Dense
+from raytracer.accel.lightbuffer import GROW, LONG_LIST, LightBuffer, ParallelBuffer
+from raytracer.accel.tree import MAX_BUFFERS, Tree
+from raytracer.core.hits import NO_HIT
+from raytracer.core.rays import Rays, ShadowBatch
+from raytracer.core.vecmath import cube_cell
+from raytracer.lights.samples import area, area_offsets
 from raytracer.shapes import spheres
 from raytracer.shapes.mesh_set import TriangleSet
-from raytracer.tree import MAX_BUFFERS, Tree
-from raytracer.vecmath import cube_cell
-from raytracer.world import MaterialTable
+from raytracer.world.model import MaterialTable
 
 CASES = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

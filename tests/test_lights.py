@@ -7,7 +7,7 @@ rays up to (not onto) the light. Directional: ``l = -direction``, ``I = colour``
 import numpy as np
 import pytest
 
-from raytracer import lights
+from raytracer.lights import samples as lights
 
 COLOUR = np.array([0.9, 0.6, 0.3])
 

@@ -1,4 +1,4 @@
-"""The supported range and the resource limits: raytracer.limits (issue 18 items 1, 2 and 7).
+"""The supported range and the resource limits: raytracer.core.limits (issue 18 items 1, 2 and 7).
 
 Inside the range every construct renders with no floating-point warning (the
 suite turns warnings into errors, and the renders run under
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import raytracer
-from raytracer import limits
-from raytracer.errors import Location, SceneError
+from raytracer.core import limits
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene import load_scene, parse_scene
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 BASE = """(Material m (color 1 .5 .2) (ma .2) (ml .7) (ms .4) (mr .3) {mat})
 (Sphere s (radius {radius}) (material m))

@@ -15,7 +15,7 @@ import pytest
 from closed_meshes import sphere_mesh
 
 from raytracer import cast_rays, flatten, load_scene, render, render_full
-from raytracer.world import World
+from raytracer.world.model import World
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared"
 SCENES = SHARED / "cs148" / "scenes"

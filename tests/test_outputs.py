@@ -1,4 +1,4 @@
-"""The files a render writes: raytracer.outputs (issue 18 item 6)."""
+"""The files a render writes: raytracer.io.outputs (issue 18 item 6)."""
 
 import os
 import signal
@@ -6,9 +6,9 @@ import signal
 import numpy as np
 import pytest
 
-from raytracer import interrupts
-from raytracer.image_io import write_image
-from raytracer.outputs import Outputs, check_outputs, target
+from raytracer.core import interrupts
+from raytracer.io.images import write_image
+from raytracer.io.outputs import Outputs, check_outputs, target
 
 
 def names(folder):

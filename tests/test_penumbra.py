@@ -16,8 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer import penumbra
-from raytracer.penumbra import Blockers, classify, min_along
+from raytracer.lights import penumbra
+from raytracer.lights.penumbra import Blockers, classify, min_along
 from raytracer.scene import load_scene, parse_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"

@@ -6,11 +6,11 @@ Every test checks both the plan itself and what a render then does (ray counts).
 import numpy as np
 import pytest
 
-from raytracer.plan import make_plan
-from raytracer.render import render_full
+from raytracer.core.settings import RenderSettings
+from raytracer.integrator.plan import make_plan
+from raytracer.jobs.render import render_full
 from raytracer.scene import load_scene, parse_scene
-from raytracer.settings import RenderSettings
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 # A camera at the origin looking down -z (n = 1), a sphere filling the middle of the view.
 CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
@@ -125,13 +125,13 @@ def test_black_point_lights_get_no_pass():
 
 
 def test_every_field_of_the_plan_is_a_branch_the_integrator_takes():
-    # No label-only fields: each one is read by raytracer.integrator.
+    # No label-only fields: each one is read by raytracer.integrator.loop.
     from dataclasses import fields
     from pathlib import Path
 
-    import raytracer.integrator
+    import raytracer.integrator.loop
 
-    source = Path(raytracer.integrator.__file__).read_text()
+    source = Path(raytracer.integrator.loop.__file__).read_text()
     for f in fields(make_plan(flatten(scene("(ma .7)", AMB, "(I a1 amb)")), RenderSettings())):
         assert f"plan.{f.name}" in source, f.name
 

@@ -24,12 +24,12 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 import raytracer
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene import parse_scene
 from raytracer.scene.parser import MATERIAL, Arity
 from raytracer.shapes import registry
 from raytracer.shapes.base import Shape, ShapeSet, Surface, box_spheres, cast_floats
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 # ---------------------------------------------------------------------------------------
 # The kind: its scene-model definition and command
@@ -287,7 +287,7 @@ def test_many_discs_go_into_the_bvh_and_render_the_same(disc_kind):
     )
     text = SCENE.replace("(I s1 s (T .5 .2 0))", rows)
     scene = parse_scene(text)
-    from raytracer.aggregate import Aggregate
+    from raytracer.accel.aggregate import Aggregate
 
     aggregate = Aggregate(flatten(scene))
     assert any(part.tree for part in aggregate.parts), "25 discs should get a BVH"
@@ -313,8 +313,8 @@ def test_a_ray_leaving_a_disc_never_hits_it_again(disc_kind, angle, height, scal
         " (Render g)"
     )
     world = flatten(parse_scene(text))
-    from raytracer.aggregate import Aggregate
-    from raytracer.rays import Rays
+    from raytracer.accel.aggregate import Aggregate
+    from raytracer.core.rays import Rays
 
     aggregate = Aggregate(world)
     normal = np.array([0.0, math.cos(math.radians(angle)), math.sin(math.radians(angle))])

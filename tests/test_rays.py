@@ -1,8 +1,8 @@
-"""raytracer.rays: ray batches own their compaction and keep shared origins shared."""
+"""raytracer.core.rays: ray batches own their compaction and keep shared origins shared."""
 
 import numpy as np
 
-from raytracer.rays import RayBatch, Rays, ShadowBatch, pick
+from raytracer.core.rays import RayBatch, Rays, ShadowBatch, pick
 
 
 def batch(n=5):

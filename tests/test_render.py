@@ -21,10 +21,11 @@ import pytest
 from reference_tracer import render_reference
 
 import raytracer
-from raytracer.camera import Tile, camera_rays
-from raytracer.errors import SceneWarning
-from raytracer.integrator import TERMS
-from raytracer.render import (
+from raytracer.core.errors import SceneWarning
+from raytracer.core.settings import OPTIONS, RenderSettings
+from raytracer.integrator.camera import Tile, camera_rays
+from raytracer.integrator.loop import TERMS
+from raytracer.jobs.render import (
     BYTES_PER_RAY,
     MAX_TILE_RAYS,
     MIN_TILE_RAYS,
@@ -33,8 +34,7 @@ from raytracer.render import (
     tile_grid,
 )
 from raytracer.scene import load_scene, parse_scene
-from raytracer.settings import OPTIONS, RenderSettings
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 DEPTH0_TOLERANCE = 1e-9
 BOUNCE_TOLERANCE = 1e-6

@@ -34,17 +34,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from raytracer import integrator, tree
-from raytracer.aggregate import Aggregate
-from raytracer.cull import Walls
-from raytracer.lightbuffer import GROW, LightBuffer
-from raytracer.render import render, render_full, tile_grid
+from raytracer.accel import tree
+from raytracer.accel.aggregate import Aggregate
+from raytracer.accel.cull import Walls
+from raytracer.accel.lightbuffer import GROW, LightBuffer
+from raytracer.core.settings import RenderSettings
+from raytracer.integrator import loop as integrator
+from raytracer.jobs.render import render, render_full, tile_grid
 from raytracer.scene import parse_scene
-from raytracer.settings import RenderSettings
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 # The module (``raytracer.render`` is also the package's render function).
-render_module = importlib.import_module("raytracer.render")
+render_module = importlib.import_module("raytracer.jobs.render")
 
 SIZE = (24, 24)
 RENDERS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -92,7 +93,7 @@ def scene_text(place=OVERHEAD, *, side="(size 1.5)", point=False, falloff=1, dea
 
 def strict_render(text: str, full: bool = False, **options):
     """Render at SIZE, 1 spp, depth 1, every floating-point exception and warning raised;
-    with ``full``, the :class:`~raytracer.render.RenderResult` (with its ray counts)."""
+    with ``full``, the :class:`~raytracer.jobs.render.RenderResult` (with its ray counts)."""
     options = {"size": SIZE, "spp": 1, "depth": 1, **options}
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -371,7 +372,7 @@ def test_a_tiny_square_is_the_point_light(falloff, dead, samples):
     check_finite(area.image)
     np.testing.assert_allclose(area.image, point.image, rtol=0, atol=1e-6)
     # It was sampled as a square (not taken for a point): N shadows per lit point, each
-    # traced or settled for the whole light at once (raytracer.penumbra).
+    # traced or settled for the whole light at once (raytracer.lights.penumbra).
     settled = area.stats.shadow_by_light["area"] + area.stats.decided_by_light["area"]
     assert settled > (samples - 1) * point.stats.shadow_by_light["point"]
     assert point.stats.shadow_by_light["point"] > 0

@@ -18,7 +18,7 @@ only to about ``u cond``, which the error band must cover); rays come from
 * **Spawned rays** (B4): a ray leaving a hit outwards (``w . n_out > 0``), from the
   origin ``offset_origin`` gives it and with ``t_min = band``, never meets the primitive
   again: exactly zero re-hits; a ray into the solid meets its far side, not its start.
-  Also through the :class:`~raytracer.aggregate.Aggregate` and ``SurfaceHits.spawn``.
+  Also through the :class:`~raytracer.accel.aggregate.Aggregate` and ``SurfaceHits.spawn``.
 * **Hard cases** (issue 15): rays through a cap's rim into the solid always hit there (the
   test is watertight), rays tangent to a rim, rays along the axis, rays in a cap's
   plane, rays through the apex and along the cone's side stay finite and sensible.
@@ -38,15 +38,15 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from raytracer import vecmath
-from raytracer.aggregate import Aggregate
-from raytracer.hits import offset_origin
-from raytracer.rays import Rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core import vecmath
+from raytracer.core.hits import offset_origin
+from raytracer.core.rays import Rays
 from raytracer.scene import parse_scene
 from raytracer.shapes import axial
 from raytracer.shapes.cone import PROFILE as CONE
 from raytracer.shapes.cylinder import PROFILE as CYLINDER
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 U64 = 2.0**-53
 DPS = 60

@@ -2,7 +2,7 @@
 boundary (issue 13, item 3).
 
 A ray refracted into a sphere leaves from the far side of the surface, with the hit
-point's error-bound offset (:meth:`raytracer.hits.SurfaceHits.spawn`), and must then
+point's error-bound offset (:meth:`raytracer.core.hits.SurfaceHits.spawn`), and must then
 find the far wall of that sphere, never the point it entered at; for spheres of radius
 1e-4 to 1e4 placed up to 1e6 from the origin.
 """
@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from sphere_worlds import make_world
 
 import raytracer
-from raytracer import vecmath
-from raytracer.aggregate import Aggregate
-from raytracer.rays import Rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core import vecmath
+from raytracer.core.rays import Rays
 from raytracer.scene import parse_scene
 
 BULK = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

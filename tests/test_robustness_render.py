@@ -12,7 +12,7 @@
   scene4), the seam is lit, not drawn as a dark line.
 
 Scenes are written inline (no course files needed). "Lit" questions are answered with
-:func:`raytracer.render.render_terms`: where nothing can occlude a light, its diffuse
+:func:`raytracer.jobs.render.render_terms`: where nothing can occlude a light, its diffuse
 term must be non-zero at every pixel whose primary hit faces it (``n.l > 0.05``, the
 normal from :func:`raytracer.cast_rays` on the SPEC.md section 2 sample ray, turned to face
 the ray, as the renderer shades with it).
@@ -26,10 +26,10 @@ import numpy as np
 import pytest
 
 from raytracer import cast_rays
-from raytracer.errors import RenderWarning
-from raytracer.render import render, render_terms
+from raytracer.core.errors import RenderWarning
+from raytracer.jobs.render import render, render_terms
 from raytracer.scene import parse_scene
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 
 def num(x: float) -> str:

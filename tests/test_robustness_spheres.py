@@ -22,11 +22,11 @@ seed.
 
 Which modules: most tests call the kernels :mod:`raytracer.shapes.spheres` and
 :mod:`raytracer.shapes.ellipsoids` directly; the end-to-end ones (B4 through the
-:class:`~raytracer.aggregate.Aggregate` and ``SurfaceHits.spawn``, the B5 shells,
+:class:`~raytracer.accel.aggregate.Aggregate` and ``SurfaceHits.spawn``, the B5 shells,
 :func:`raytracer.cast_rays` on degenerate rays, the loader refusing zero radii) sit beside
 them in each bar's section, and every test shares the exact-arithmetic oracle and the
 strategies below, so the file is kept whole, organised by the bar rather than by module.
-Spawned origins come from :func:`raytracer.hits.offset_origin` with each ray's direction
+Spawned origins come from :func:`raytracer.core.hits.offset_origin` with each ray's direction
 (the side by ``sign(n . w)``), through the aggregate from ``SurfaceHits.spawn`` with
 ``same_side=True``, the integrator's rule for mirror and shadow rays.
 
@@ -47,14 +47,15 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 
-from raytracer import cast_rays, vecmath
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError
-from raytracer.hits import offset_origin
-from raytracer.rays import Rays, ShadowBatch
+from raytracer import cast_rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core import vecmath
+from raytracer.core.errors import SceneError
+from raytracer.core.hits import offset_origin
+from raytracer.core.rays import Rays, ShadowBatch
 from raytracer.scene import parse_scene
 from raytracer.shapes import ellipsoids, spheres
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 U64 = 2.0**-53
 U32 = 2.0**-24
@@ -305,7 +306,7 @@ def float32_sphere_rays(draw, *, impact=(0.0, 2.0)):
     """``(c, r, o, d)`` in float32, where B10 promises float32 works.
 
     Coordinates ``<= 1e3``, ``D/r <= 1e3``, and ``u |coordinate| <= 1e-4 r`` (the
-    renderer's own float32 safety rule, :func:`raytracer.render.warn_if_float32_unsafe`).
+    renderer's own float32 safety rule, :func:`raytracer.jobs.render.warn_if_float32_unsafe`).
     """
     c = draw(points(-3.0, 2.0))
     r = draw(log_uniform(0.0, 2.0))
@@ -390,7 +391,7 @@ def spawn(s, w):
     """Rays ``w (3, M, K)`` spawned from the M hits of a Surface ``s`` (outward normals).
 
     Each origin is moved off the surface to the side its ray leaves to, by
-    :func:`raytracer.hits.offset_origin` (what ``SurfaceHits.spawn`` does): outwards
+    :func:`raytracer.core.hits.offset_origin` (what ``SurfaceHits.spawn`` does): outwards
     where ``n.w >= 0`` in the working precision. Returns ``(origins (3, M, K), leaving
     (M, K))``: ``leaving`` marks the rays with ``w.n > 0`` (in float64, as
     :func:`spawn_directions` promises them) that the rule sends out. The rule may send such

@@ -33,11 +33,11 @@ import reference_superquadric as reference
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from raytracer.aggregate import Aggregate
-from raytracer.rays import Rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.rays import Rays
 from raytracer.scene import parse_scene
 from raytracer.shapes import superquadric_kernel as kernel
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 U64 = 2.0**-53
 EPS64 = 2.0**-52

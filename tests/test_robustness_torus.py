@@ -35,13 +35,13 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from raytracer import vecmath
-from raytracer.aggregate import Aggregate
-from raytracer.hits import offset_origin
-from raytracer.rays import Rays, ShadowBatch
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core import vecmath
+from raytracer.core.hits import offset_origin
+from raytracer.core.rays import Rays, ShadowBatch
 from raytracer.scene import parse_scene
 from raytracer.shapes import torus_kernel
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 U64 = 2.0**-53
 DPS = 40

@@ -1,12 +1,12 @@
-"""raytracer.settings: every render option checked once, in one type."""
+"""raytracer.core.settings: every render option checked once, in one type."""
 
 import numpy as np
 import pytest
 from test_render import MIRRORS
 
 import raytracer
+from raytracer.core.settings import OPTIONS, RenderSettings
 from raytracer.scene import parse_scene
-from raytracer.settings import OPTIONS, RenderSettings
 
 
 @pytest.mark.parametrize(

@@ -17,8 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer import shading, vecmath
-from raytracer.hits import NO_HIT
+from raytracer.core import vecmath
+from raytracer.core.hits import NO_HIT
+from raytracer.integrator import shading
 from raytracer.scene import parse_scene
 
 C = np.array([0.2, 0.5, 0.8])

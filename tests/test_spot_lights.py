@@ -6,7 +6,7 @@ elsewhere, ``x`` its ``(angularfalloff x)`` (default 0; a malformed value such a
 ``.`` warns and reads as 0), theta the angle between the axis and the direction from the
 light to p. It shades and shadows as a point light does.
 
-The checks: the cone factor of :func:`raytracer.lights.spot` against values by hand; the
+The checks: the cone factor of :func:`raytracer.lights.samples.spot` against values by hand; the
 parser; renders against the scalar reference tracer (:mod:`reference_tracer`, which
 re-derives the spot light from the contract) on the issues' bar; ``x = 0`` is a point
 light over the half-space in front; a spot light pointing away lights nothing and costs no
@@ -26,15 +26,15 @@ from reference_compare import check_against_reference, sample_pixels
 from reference_tracer import render_reference
 
 import raytracer
-from raytracer import lights
-from raytracer.cli import main
-from raytracer.errors import SceneError, SceneWarning
-from raytracer.plan import make_plan
-from raytracer.render import render_full
+from raytracer.cli.main import main
+from raytracer.core.errors import SceneError, SceneWarning
+from raytracer.core.settings import RenderSettings
+from raytracer.integrator.plan import make_plan
+from raytracer.jobs.render import render_full
+from raytracer.lights import samples as lights
 from raytracer.scene import load_scene, parse_scene
 from raytracer.scene.model import LightKind
-from raytracer.settings import RenderSettings
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

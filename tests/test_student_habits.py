@@ -20,11 +20,11 @@ from reference_compare import check_against_reference
 from reference_tracer import render_reference
 
 import raytracer
-from raytracer.cli import main
-from raytracer.errors import SceneError
+from raytracer.cli.main import main
+from raytracer.core.errors import SceneError
 from raytracer.scene import load_scene, parse_scene
 from raytracer.scene.model import LightKind, Mesh
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 TAIL = "\n(G zz)\n(Render zz)\n"
 

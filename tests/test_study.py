@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from raytracer.errors import SceneWarning
-from raytracer.render import as_world
+from raytracer.core.errors import SceneWarning
+from raytracer.jobs.render import as_world
 from raytracer.study import (
     BVH_TOLERANCE,
     COLUMNS,

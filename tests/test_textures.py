@@ -21,13 +21,13 @@ from hypothesis import strategies as st
 from reference_tracer import render_reference
 
 import raytracer
-from raytracer import textures
-from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
 from raytracer.shapes.base import TextureMapped
 from raytracer.shapes.mesh_set import TriangleSet
 from raytracer.shapes.sphere_set import SphereSet
-from raytracer.world import flatten
+from raytracer.world import textures
+from raytracer.world.model import flatten
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared"
 MZINGER = SHARED / "cs148" / "students" / "mzinger+RayTracer"

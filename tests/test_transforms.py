@@ -9,11 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from raytracer import transforms
-from raytracer.errors import Location
-from raytracer.scene import parse_scene
+from raytracer.core.errors import Location
+from raytracer.scene import parse_scene, transforms
 from raytracer.scene.model import Transform
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 AT = Location("t.scd", 1, 1)
 

@@ -1,10 +1,10 @@
-"""raytracer.vecmath: the vector helpers, Snell's law among them."""
+"""raytracer.core.vecmath: the vector helpers, Snell's law among them."""
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from raytracer import vecmath
+from raytracer.core import vecmath
 
 
 def unit(v):

@@ -6,11 +6,11 @@ import time
 import numpy as np
 import pytest
 
-from raytracer import limits
-from raytracer import world as world_module
-from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.core import limits
+from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
-from raytracer.world import flatten
+from raytracer.world import model as world_module
+from raytracer.world.model import flatten
 
 HEAD = "(Material m (color 1 1 1) (ml 1))\n(Sphere s (material m))\n(Camera c)\n"
 

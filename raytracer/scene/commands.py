@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from raytracer.errors import SceneError
+from raytracer.core.errors import SceneError
 from raytracer.scene.model import (
     Camera,
     Group,

@@ -16,12 +16,12 @@ C decimals such as ``.5`` or ``1.8e-15``; ``#`` comments run to the end of the l
 
 Arithmetic is Python float arithmetic with :mod:`math`. Every intermediate result
 must be finite: a division by zero, a domain error (``sqrt(-1)``, ``log(0)``) or an
-overflow is a :class:`~raytracer.errors.SceneError` located at the operator or
+overflow is a :class:`~raytracer.core.errors.SceneError` located at the operator or
 function responsible.
 
 Examples
 --------
->>> from raytracer.errors import Location
+>>> from raytracer.core.errors import Location
 >>> evaluate("-2^2 + 2^-1", Location("s.scd", 1, 2))
 -3.5
 >>> evaluate("90*dgr - pi/2", Location("s.scd", 1, 2))
@@ -37,7 +37,7 @@ import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene.lexer import bad_character_message
 
 __all__ = ["FUNCTIONS", "MAX_DEPTH", "evaluate"]
@@ -316,6 +316,6 @@ def evaluate(text: str, start: Location, *, time: float = 0.0) -> float:
     >>> evaluate("log(0)", Location("s.scd", 3, 8))
     Traceback (most recent call last):
       ...
-    raytracer.errors.SceneError: s.scd:3:8: domain error: log(0) is undefined
+    raytracer.core.errors.SceneError: s.scd:3:8: domain error: log(0) is undefined
     """
     return _Evaluator(_scan(text, start), float(time)).whole()

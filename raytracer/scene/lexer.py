@@ -3,7 +3,7 @@
 A scene file is a stream of five kinds of token: ``(``, ``)``, words (names and
 numbers), ``"strings"`` (file names) and ``{expressions}``. ``#`` starts a comment
 that runs to the end of the line, everywhere except inside a string. Every token
-carries the :class:`~raytracer.errors.Location` of its first character: 1-based
+carries the :class:`~raytracer.core.errors.Location` of its first character: 1-based
 line and column, columns counting characters, with CRLF, LF and a lone CR each
 ending a line.
 
@@ -25,7 +25,7 @@ import re
 from collections.abc import Iterator
 from typing import NamedTuple
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 
 __all__ = ["Token", "TokenKind", "bad_character_message", "decode", "iter_tokens", "tokenize"]
 
@@ -110,7 +110,7 @@ def bad_character_message(ch: str) -> str:
     Returns
     -------
     str
-        A short sentence for a :class:`~raytracer.errors.SceneError`.
+        A short sentence for a :class:`~raytracer.core.errors.SceneError`.
 
     Examples
     --------
@@ -202,7 +202,7 @@ def iter_tokens(text: str, file: str = "<string>") -> Iterator[Token]:
     text : str
         The scene file's text (see :func:`decode` for bytes).
     file : str
-        The file name to put in every :class:`~raytracer.errors.Location`.
+        The file name to put in every :class:`~raytracer.core.errors.Location`.
 
     Yields
     ------

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from raytracer.errors import SceneError
+from raytracer.core.errors import SceneError
 from raytracer.scene.model import Material
 from raytracer.scene.parser import (
     _BERKELEY,

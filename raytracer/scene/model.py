@@ -4,7 +4,7 @@ The parser (:mod:`raytracer.scene.parser`) produces a :class:`Scene`; the
 flattener (:mod:`raytracer.world`) turns it into arrays. Nothing numeric happens
 here beyond holding the numbers the file gave: transforms stay as lists of
 ``(kind, values)`` until :mod:`raytracer.transforms` builds their matrices, and
-every definition keeps the :class:`~raytracer.errors.Location` it came from so
+every definition keeps the :class:`~raytracer.core.errors.Location` it came from so
 that later errors (a singular transform, say) can still name file, line and column.
 
 Light kinds are stored in this project's own numbering (:class:`LightKind`),
@@ -17,7 +17,7 @@ import enum
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from raytracer.errors import Location
+from raytracer.core.errors import Location
 
 Color = tuple[float, float, float]
 

@@ -56,9 +56,9 @@ from pathlib import Path
 
 import numpy as np
 
-from raytracer.errors import Location, SceneError
-from raytracer.files import FileAccess, read_regular
-from raytracer.limits import MAX_INCLUDE_BYTES
+from raytracer.core.errors import Location, SceneError
+from raytracer.core.limits import MAX_INCLUDE_BYTES
+from raytracer.io.files import FileAccess, read_regular
 from raytracer.scene import model
 
 __all__ = [

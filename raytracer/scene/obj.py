@@ -52,9 +52,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.errors import Location, SceneError
-from raytracer.files import read_regular
-from raytracer.limits import MAX_INCLUDE_BYTES, MAX_MAGNITUDE, check_magnitude
+from raytracer.core.errors import Location, SceneError
+from raytracer.core.limits import MAX_INCLUDE_BYTES, MAX_MAGNITUDE, check_magnitude
+from raytracer.io.files import read_regular
 
 # What a coordinate or an index may be made of. Python's float() and int() also
 # take "nan", "inf", "1_000" and non-ASCII digits; OBJ numbers are none of those.
@@ -217,7 +217,7 @@ def read_obj(
     ------
     SceneError
         The file is missing, unreadable, not a regular file or larger than
-        :data:`raytracer.limits.MAX_INCLUDE_BYTES` (at ``where``); or, at the
+        :data:`raytracer.core.limits.MAX_INCLUDE_BYTES` (at ``where``); or, at the
         ``file:line:col`` of the culprit, a malformed number, a vertex with
         fewer than three coordinates, a face with fewer than three corners, a
         vertex index of 0 or out of range; or the file has no faces.

@@ -20,7 +20,7 @@ exhaust Python's stack:
    ``Include`` and any registered plugin's) by the kinds themselves
    (:mod:`raytracer.shapes.registry`).
 
-Errors stop the read with a :class:`~raytracer.errors.SceneError` naming file,
+Errors stop the read with a :class:`~raytracer.core.errors.SceneError` naming file,
 line and column. Warnings (unknown sub-commands, instances of undefined targets,
 ...) are collected into :attr:`Scene.warnings` and issued with :func:`warnings.warn`
 once the whole file has been read.
@@ -49,9 +49,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from raytracer.errors import Location, SceneError, SceneWarning
-from raytracer.files import FileAccess, read_regular
-from raytracer.limits import MAX_MAGNITUDE, MAX_SCENE_BYTES, check_magnitude
+from raytracer.core.errors import Location, SceneError, SceneWarning
+from raytracer.core.limits import MAX_MAGNITUDE, MAX_SCENE_BYTES, check_magnitude
+from raytracer.io.files import FileAccess, read_regular
 from raytracer.scene.expressions import evaluate
 from raytracer.scene.lexer import Token, TokenKind, decode, iter_tokens
 from raytracer.scene.model import (
@@ -259,7 +259,7 @@ class Arity:
     malformed: float | None = None
     # One quoted file name, as in (texture "file.png"), instead of numbers.
     file: bool = False
-    # Numbers must lie in the supported range (raytracer.limits); False for the
+    # Numbers must lie in the supported range (raytracer.core.limits); False for the
     # values of (R deg ax ay az), whose matrix is bounded whatever they are.
     bounded: bool = True
 
@@ -326,7 +326,7 @@ class CommandReader:
     def number(self, item: _Item, *, bounded: bool = True) -> float:
         """A number or ``{expression}``; with ``bounded``, one in the supported range.
 
-        The range is :data:`raytracer.limits.MAX_MAGNITUDE` (docs/robustness.md).
+        The range is :data:`raytracer.core.limits.MAX_MAGNITUDE` (docs/robustness.md).
         """
         if isinstance(item, Token) and item.kind is TokenKind.EXPR:
             value = evaluate(item.text, item.inner_start, time=self.time)
@@ -544,7 +544,7 @@ class CommandReader:
         """The file a quoted name in the scene means: the one place names become paths.
 
         Looked up in the scene's folder, then in each ``--include-path`` folder
-        (:class:`raytracer.files.FileAccess`, :attr:`files`); it must be a regular
+        (:class:`raytracer.io.files.FileAccess`, :attr:`files`); it must be a regular
         file within the size limit (and, with ``--safe``, inside those folders).
 
         Parameters
@@ -725,7 +725,7 @@ def load_scene(
     ----------
     path : str or Path
         The ``.scd`` file; it must be a regular file of UTF-8 text (CRLF or LF
-        line breaks), of at most :data:`raytracer.limits.MAX_SCENE_BYTES`.
+        line breaks), of at most :data:`raytracer.core.limits.MAX_SCENE_BYTES`.
     time : float
         The value of the expression variable ``t``.
     dialect : {"auto", "stanford", "berkeley"}

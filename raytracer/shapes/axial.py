@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer.errors import SceneError
+from raytracer.core.errors import SceneError
 from raytracer.shapes import registry
 from raytracer.shapes.axial_kernel import (
     Profile,

@@ -43,7 +43,7 @@ from typing import ClassVar, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import vecmath
+from raytracer.core import vecmath
 from raytracer.shapes.base import Surface
 from raytracer.shapes.common import gamma
 

@@ -53,7 +53,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.errors import Location
+from raytracer.core.errors import Location
 from raytracer.shapes import axial, registry
 from raytracer.shapes.axial_kernel import press_roots
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import vecmath
+from raytracer.core import vecmath
 from raytracer.shapes.base import Surface
 from raytracer.shapes.common import gamma, nearest_root
 

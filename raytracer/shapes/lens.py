@@ -23,8 +23,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer import transforms
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
+from raytracer.scene import transforms
 from raytracer.shapes import lens_kernel, registry
 from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
 

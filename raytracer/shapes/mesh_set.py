@@ -16,7 +16,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer.errors import SceneError, SceneWarning
+from raytracer.core.errors import SceneError, SceneWarning
 from raytracer.scene import model
 from raytracer.shapes import registry
 from raytracer.shapes.base import cast_floats

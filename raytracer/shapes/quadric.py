@@ -43,7 +43,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.shapes import quadric_kernel, registry
 from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
 

@@ -22,9 +22,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer import transforms
-from raytracer.errors import SceneError
-from raytracer.scene import model
+from raytracer.core.errors import SceneError
+from raytracer.scene import model, transforms
 from raytracer.shapes import ellipsoids, registry, spheres
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
 

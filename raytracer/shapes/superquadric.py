@@ -30,7 +30,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.shapes import registry
 from raytracer.shapes import superquadric_kernel as kernel
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats

@@ -37,8 +37,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from raytracer import transforms
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
+from raytracer.scene import transforms
 from raytracer.shapes import registry, torus_kernel
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, cast_floats
 

@@ -66,7 +66,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import vecmath
+from raytracer.core import vecmath
 from raytracer.shapes.base import Surface, box_spheres
 from raytracer.shapes.common import gamma
 

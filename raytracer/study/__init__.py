@@ -19,7 +19,7 @@ a converged reference image:
   :mod:`skimage.metrics` on the images *clipped* to [0, 1] with ``data_range=1``
   (what a viewer sees), the max and mean absolute error of the *linear*
   (unclipped) images, and the fraction of pixels whose 8-bit value
-  (:func:`raytracer.film.to_8bit`) differs in any channel.
+  (:func:`raytracer.io.images.to_8bit`) differs in any channel.
 
 With ``--grid`` the knobs are not varied one at a time but combined: every
 setting of spp x depth x light samples (where the scene has an area light) x

@@ -13,8 +13,8 @@ import re
 import sys
 from pathlib import Path
 
-from raytracer.cluster import ClusterError
-from raytracer.errors import SceneError
+from raytracer.core.errors import SceneError
+from raytracer.jobs.cluster import ClusterError
 from raytracer.study.report import summarize, write_outputs
 from raytracer.study.run import run_study_full
 from raytracer.study.sweep import BASELINE, REFERENCE

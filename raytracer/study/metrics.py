@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.film import to_8bit
+from raytracer.io.images import to_8bit
 from raytracer.study.sweep import SETTING_COLUMNS, setting_of
 
 # skimage's SSIM window is 7x7 by default; smaller images need a smaller (odd) one.
@@ -51,7 +51,7 @@ def compare(image: NDArray, reference: NDArray) -> dict[str, float]:
         ``psnr`` (dB, inf for identical clipped images) and ``ssim``, both of the
         images clipped to [0, 1] with ``data_range=1``; ``max_abs`` and ``mean_abs``
         of the linear difference; ``frac_8bit``, the fraction of pixels whose
-        :func:`~raytracer.film.to_8bit` value differs in any channel.
+        :func:`~raytracer.io.images.to_8bit` value differs in any channel.
 
     Notes
     -----

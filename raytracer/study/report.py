@@ -17,7 +17,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from raytracer.aggregate import BVH_THRESHOLD
+from raytracer.accel.aggregate import BVH_THRESHOLD
 from raytracer.study.metrics import cheapest, pareto
 from raytracer.study.plot import plot_pareto
 from raytracer.study.run import COLUMNS, Study

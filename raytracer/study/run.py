@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer.render import as_world, render_full
+from raytracer.core.stats import RAY_KINDS
+from raytracer.jobs.render import as_world, render_full
 from raytracer.scene.model import Scene
-from raytracer.stats import RAY_KINDS
 from raytracer.study.metrics import compare
 from raytracer.study.sweep import (
     BASELINE,
@@ -42,7 +42,7 @@ from raytracer.study.sweep import (
     sweep,
 )
 from raytracer.study.sweep import grid as grid_points
-from raytracer.world import World
+from raytracer.world.model import World
 
 DEFAULT_SIZE = (128, 128)
 QUICK_SIZE = (32, 32)
@@ -229,7 +229,7 @@ def run_study(
         (:func:`~raytracer.study.sweep.grid`) instead of one knob at a time; rows
         then have ``knob`` ``"grid"`` and ``value`` the setting's short label.
     scheduler : None, "local", str or distributed.Client
-        Run the settings as tasks on a Dask cluster (:func:`raytracer.cluster.connect`;
+        Run the settings as tasks on a Dask cluster (:func:`raytracer.jobs.cluster.connect`;
         ``"local"``: a LocalCluster of ``workers`` processes), each on one
         worker, which the ``worker`` column names. None: in this process.
 
@@ -287,7 +287,7 @@ def run_study_full(
     scene, size, repeat, quick, workers, reference, grid, scheduler
         As for :func:`run_study`.
     timeout : float or None
-        Seconds to wait for a Dask scheduler (:func:`raytracer.cluster.connect`).
+        Seconds to wait for a Dask scheduler (:func:`raytracer.jobs.cluster.connect`).
     progress : callable or None
         Called with a line of text as each render finishes (e.g. ``print``).
 
@@ -398,7 +398,7 @@ def _measure_on_cluster(
     returns the measurement, the worker's address and the warnings it recorded,
     which are issued again here.
     """
-    from raytracer.cluster import connect, require_distributed, scatter
+    from raytracer.jobs.cluster import connect, require_distributed, scatter
 
     distributed = require_distributed()
     tasks = [(setting, repeat) for setting in settings]
@@ -440,7 +440,7 @@ def measure_task(world: World, setting: Setting, size, repeat: int):
     Returns the :class:`Measurement` (its ``worker`` the worker's address) and the
     warnings raised meanwhile, as ``(category, text)`` pairs.
     """
-    from raytracer.cluster import _worker_address
+    from raytracer.jobs.cluster import _worker_address
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from raytracer.settings import RenderSettings
+from raytracer.core.settings import RenderSettings
 
 # The knobs' values, full study and --quick.
 SPP = (1, 4, 9, 16, 25, 36, 64)
@@ -63,7 +63,7 @@ class Setting:
     jitter : bool
         Jittered (seeded with ``SEED``) rather than regular grid samples.
     bvh : {"default", "off", "on"}
-        :attr:`~raytracer.settings.RenderSettings.accelerate`: None, False, True.
+        :attr:`~raytracer.core.settings.RenderSettings.accelerate`: None, False, True.
     light_samples : int or None
         Points each area light is sampled by (a perfect square, a grid on its
         square; jittered with ``jitter``). None: the scene has no area light, so
@@ -78,7 +78,7 @@ class Setting:
     light_samples: int | None = 16
 
     def render_settings(self, *, size: tuple[int, int], workers: int = 1) -> RenderSettings:
-        """The :class:`~raytracer.settings.RenderSettings` that render this setting.
+        """The :class:`~raytracer.core.settings.RenderSettings` that render this setting.
 
         Parameters
         ----------

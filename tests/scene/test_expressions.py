@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene.expressions import FUNCTIONS, MAX_DEPTH, evaluate
 
 START = Location("f.scd", 3, 10)  # where the text starts: just after the '{'

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene.lexer import Token, TokenKind, decode, iter_tokens, tokenize
 
 K = TokenKind

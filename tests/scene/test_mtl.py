@@ -11,10 +11,10 @@ import pytest
 from reference_tracer import render_reference
 
 import raytracer
-from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene
 from raytracer.scene.mtl import DEFAULT_MATERIAL, MtlMaterial, parse_mtl, to_material
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
 MZINGER = SHARED / "cs148" / "students" / "mzinger+RayTracer"

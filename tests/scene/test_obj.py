@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from raytracer.errors import Location, SceneError
+from raytracer.core.errors import Location, SceneError
 from raytracer.scene.obj import ObjMesh, parse_obj, read_obj
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
 from raytracer.scene.model import (
     Camera,

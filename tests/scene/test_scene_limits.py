@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from raytracer.errors import Location, SceneError, SceneWarning
+from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
 
 MAT = "(Material m (color 1 1 1))\n(Sphere s (material m))\n"

@@ -18,10 +18,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from raytracer.errors import SceneError
+from raytracer.core.errors import SceneError
 from raytracer.scene import parse_scene
 from raytracer.shapes.cone import Cone, ConeSet
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 from shapes.test_cylinder import (
     assert_bvh_renders_as_brute_force,
     assert_matches_reference,

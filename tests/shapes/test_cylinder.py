@@ -22,13 +22,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError, SceneWarning
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.errors import SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
 from raytracer.shapes import axial
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.cylinder import Cylinder, CylinderSet
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 STUDENT = "cs148/students/Aakash1312+RayTracer/data/cylinder.scd"
 

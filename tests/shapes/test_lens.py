@@ -25,13 +25,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer import transforms
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError
-from raytracer.scene import load_scene, parse_scene
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.errors import SceneError
+from raytracer.scene import load_scene, parse_scene, transforms
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.lens import Lens, Lenses, LensSet, lens_bounds
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 MATERIAL = "(Material m (color 1 1 1) (ml 1))"
 

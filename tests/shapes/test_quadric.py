@@ -24,8 +24,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError, SceneWarning
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.errors import SceneError, SceneWarning
 from raytracer.scene import parse_scene
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.quadric import (
@@ -38,7 +38,7 @@ from raytracer.shapes.quadric import (
     normalized,
     range_in_box,
 )
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 MATERIAL = "(Material m (color 1 1 1) (ml 1))"
 

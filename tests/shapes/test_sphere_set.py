@@ -17,7 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sphere_worlds import make_world
 
-from raytracer import cast_rays, transforms
+from raytracer import cast_rays
+from raytracer.scene import transforms
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.sphere_set import Ellipsoids, RoundSpheres, SphereSet, round_spheres
 

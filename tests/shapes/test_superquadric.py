@@ -23,14 +23,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError
-from raytracer.rays import Rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.errors import SceneError
+from raytracer.core.rays import Rays
 from raytracer.scene import parse_scene
 from raytracer.shapes import superquadric_kernel as kernel
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.superquadric import SuperquadricSet, support
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 HEAD = "(Material m (color .5 .5 .5) (ml 1)) (Camera c) "
 EXPONENTS = [0.1, 0.2, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0]

@@ -25,14 +25,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import raytracer
-from raytracer.aggregate import Aggregate
-from raytracer.errors import SceneError
-from raytracer.rays import Rays
+from raytracer.accel.aggregate import Aggregate
+from raytracer.core.errors import SceneError
+from raytracer.core.rays import Rays
 from raytracer.scene import parse_scene
 from raytracer.shapes import registry, torus_kernel
 from raytracer.shapes.base import Shape, ShapeSet
 from raytracer.shapes.torus import Tori, Torus, TorusSet
-from raytracer.world import flatten
+from raytracer.world.model import flatten
 
 MATERIAL = "(Material m (color .8 .4 .2) (ma .2) (ml .7) (ms .3) (msp 20))"
 

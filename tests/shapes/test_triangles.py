@@ -19,8 +19,8 @@ from closed_meshes import octahedron, subdivide
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from raytracer import vecmath
-from raytracer.hits import offset_origin
+from raytracer.core import vecmath
+from raytracer.core.hits import offset_origin
 from raytracer.shapes import triangles as tri
 from raytracer.shapes.base import Shape
 from raytracer.shapes.mesh_set import TriangleSet

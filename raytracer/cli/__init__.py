@@ -1,0 +1,1 @@
+"""The command line, ``python -m raytracer SCENE OUT``: :func:`raytracer.cli.main.main`."""

@@ -1,0 +1,1 @@
+"""From rays to pixels: camera rays, the effects plan, the Phong terms, the loop, the film."""

@@ -1,0 +1,160 @@
+"""Writing images: 8-bit PNG, JPEG and PPM, or the float image as ``.npy``.
+
+The format follows the file name's extension (docs/contract.md section 4). Files are
+written to a temporary file beside the target and renamed over it only when
+complete (:class:`raytracer.io.outputs.Outputs`), so a failed or interrupted render
+never leaves a half-written file and never clobbers an existing one.
+"""
+
+from __future__ import annotations
+
+import struct
+import warnings
+import zlib
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer.core.errors import RenderWarning
+from raytracer.io.outputs import Outputs
+
+FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
+
+
+def to_8bit(image: NDArray) -> NDArray:
+    """Quantise linear colour to 8 bits: ``round(clip(c, 0, 1) * 255)``.
+
+    NaN (which the renderer never produces) would become 0 rather than garbage.
+
+    Examples
+    --------
+    >>> to_8bit(np.array([-1.0, 0.5, 2.0])).tolist()
+    [0, 128, 255]
+    """
+    clipped = np.clip(np.nan_to_num(image, nan=0.0), 0.0, 1.0)
+    return np.rint(clipped * 255.0).astype(np.uint8)
+
+
+def check_output_path(path: str | Path) -> str:
+    """The format for ``path``; ValueError if the extension or the folder is wrong.
+
+    Called before rendering, so that a typo costs nothing.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        known = ", ".join(sorted(FORMATS))
+        raise ValueError(f"cannot tell the image format of '{path}': use one of {known}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
+    if path.is_dir():
+        raise ValueError(f"cannot write '{path}': it is a folder")
+    return FORMATS[suffix]
+
+
+def prepare_writer(path: str | Path) -> None:
+    """Import what writing ``path`` will need, so that the write itself is quick.
+
+    Writes a 1x1 image of the same format to memory: the first write through
+    imageio imports Pillow and picks a plugin, a cost paid once.
+    """
+    import io
+
+    import imageio.v3 as iio
+
+    iio.imwrite(io.BytesIO(), np.zeros((1, 1, 3), np.uint8), extension=Path(path).suffix.lower())
+
+
+def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = None) -> None:
+    """Write an ``(H, W, 3)`` linear-colour image, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Ends in ``.png``, ``.jpg``/``.jpeg``, ``.ppm`` (8-bit, no gamma) or ``.npy``
+        (float32, not clipped, row 0 at the top). A symbolic link is written
+        through: the file it leads to is replaced.
+    image : (H, W, 3) float
+    outputs : Outputs or None
+        Stage the file there, to be renamed into place with the others at its
+        :meth:`~raytracer.io.outputs.Outputs.commit`; None writes it now.
+    """
+    fmt = check_output_path(path)
+    path = Path(path)
+    if outputs is None:
+        with Outputs() as single:
+            write_image(path, image, outputs=single)
+            single.commit()
+        return
+    with outputs.open(path) as f:
+        if fmt == "NPY":
+            np.save(f, _as_float32(image))
+        elif fmt == "PNG":
+            f.write(png_bytes(to_8bit(image)))
+        elif fmt == "PPM":
+            rgb = to_8bit(image)
+            f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
+        else:
+            import imageio.v3 as iio  # only for JPEG, which needs an encoder
+
+            iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+
+
+def png_bytes(rgb: NDArray) -> bytes:
+    """An 8-bit RGB PNG file (ISO/IEC 15948): signature, header, one data chunk, end.
+
+    Every scanline uses the *Up* filter (each byte minus the one above it), which
+    suits renders' smooth gradients, and zlib at level 1. Written here rather
+    than through imageio: importing imageio and Pillow is a noticeable share of
+    a small render's whole run, and this is a few lines of the standard library,
+    quicker than Pillow's encoder and about as small at level 1 (see
+    docs/performance.md).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8
+
+    Returns
+    -------
+    bytes
+
+    Examples
+    --------
+    >>> png_bytes(np.zeros((1, 1, 3), np.uint8))[1:4]
+    b'PNG'
+    """
+    height, width, _ = rgb.shape
+    flat = rgb.reshape(height, 3 * width)
+    rows = np.empty((height, 1 + 3 * width), dtype=np.uint8)
+    rows[:, 0] = 2  # filter type Up; the row above the first counts as zeros
+    rows[:1, 1:] = flat[:1]
+    np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # modulo 256, as PNG wants
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(kind + data)
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # 8-bit RGB
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", header),
+            chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
+            chunk(b"IEND", b""),
+        ]
+    )
+
+
+def _as_float32(image: NDArray) -> NDArray:
+    """float32 for ``.npy``; values beyond float32's range are capped, with a warning."""
+    limit = np.finfo(np.float32).max
+    if np.any(np.abs(image) > limit):
+        warnings.warn(
+            "some pixel values exceed float32's range and were capped at ±3.4e38",
+            RenderWarning,
+            stacklevel=3,
+        )
+        image = np.clip(image, -limit, limit)
+    return image.astype(np.float32)

@@ -1,0 +1,1 @@
+"""The flattened scene: every primitive, material, light and the camera as arrays."""

@@ -1,0 +1,656 @@
+"""Flatten a scene model into world arrays: the only thing the renderer sees.
+
+The instance graph is walked once (depth first, in file order) with the composed
+matrix of every instance. What comes out is structure-of-arrays:
+
+* one :class:`~raytracer.shapes.base.ShapeSet` per primitive kind that the scene
+  uses, built by the kind's own collector (:mod:`raytracer.shapes.registry`):
+  the world never names a kind;
+* materials as columns indexed by material id;
+* lights per kind; the camera's eye and viewport corners.
+
+Matrices are composed in full 4x4 form (parent x child, as docs/contract.md says) and then
+used as affine maps: only their top three rows act on points and vectors.
+"""
+
+from __future__ import annotations
+
+import bisect
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import DTypeLike, NDArray
+
+from raytracer.core.errors import Location, SceneError, SceneWarning
+from raytracer.core.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
+from raytracer.scene import model, transforms
+from raytracer.shapes import registry
+from raytracer.shapes.base import ShapeSet
+
+if TYPE_CHECKING:
+    from raytracer.world.textures import TextureTable
+
+# The most objects a scene may expand to unless flatten() is told otherwise
+# (--max-primitives): every primitive (each triangle of a mesh), light and camera
+# after instancing. Nested groups multiply (ten instances of a group of ten
+# instances of ...), so a short hostile file could otherwise ask for more memory
+# than any machine has; the count is known before anything is built.
+MAX_PRIMITIVES = DEFAULT_MAX_PRIMITIVES
+
+# Condition numbers of an instance's linear part above which it is refused, or
+# warned about: beyond ~1/(64 u) an inverse keeps no correct digits (u = 2^-53);
+# beyond ~1e-6 / u object-space points keep fewer than ~6 (docs/robustness.md HC10).
+_SINGULAR_CONDITION = 1.0 / (64 * np.finfo(np.float64).eps / 2)
+_WARN_CONDITION = 1e-6 / (np.finfo(np.float64).eps / 2)
+
+
+@dataclass(frozen=True)
+class MaterialTable:
+    """Materials as columns, indexed by material id (docs/contract.md section 3)."""
+
+    names: tuple[str, ...]
+    color: NDArray  # (M, 3)
+    ma: NDArray  # (M,) ambient
+    ml: NDArray  # (M,) Lambertian
+    ms: NDArray  # (M,) specular
+    msp: NDArray  # (M,) specular exponent
+    msm: NDArray  # (M,) metalness: how much the highlight takes the object colour
+    mr: NDArray  # (M,) mirror reflectance
+    mt: NDArray  # (M,) transmission (read, not rendered)
+    mtn: NDArray  # (M,) index of refraction (read, not rendered)
+
+
+@dataclass(frozen=True)
+class LightSet:
+    """Placed lights, per kind.
+
+    Attributes
+    ----------
+    ambient : (3,) float
+        Sum of all ambient light colours (docs/contract.md: they add up to A).
+    directional_direction : (D, 3) float
+        Unit direction each directional light travels in.
+    directional_color : (D, 3) float
+    point_position : (P, 3) float
+    point_color : (P, 3) float
+    point_falloff : (P,) float
+    point_deaddistance : (P,) float
+    area_position : (A,) float
+        The centre of each area light's square.
+    area_u, area_v : (A, 3) float
+        The square's edges: the instance matrix applied to ``(s, 0, 0)`` and
+        ``(0, 0, s)``, s the side (docs/contract.md section 8). Zero for a side 0.
+    area_color : (A, 3) float
+    area_falloff : (A,) float
+    area_deaddistance : (A,) float
+    spot_position : (K, 3) float
+        Where each spot light is (docs/contract.md section 10).
+    spot_axis : (K, 3) float
+        The unit direction it points in: the instance matrix applied to (0, 0, -1).
+    spot_color : (K, 3) float
+    spot_falloff : (K,) float
+    spot_deaddistance : (K,) float
+    spot_exponent : (K,) float
+        Its ``angularfalloff`` x: the intensity is scaled by ``cos(theta)^x``.
+    """
+
+    ambient: NDArray
+    directional_direction: NDArray
+    directional_color: NDArray
+    point_position: NDArray
+    point_color: NDArray
+    point_falloff: NDArray
+    point_deaddistance: NDArray
+    area_position: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_u: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_v: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_color: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    area_falloff: NDArray = field(default_factory=lambda: np.zeros(0))
+    area_deaddistance: NDArray = field(default_factory=lambda: np.zeros(0))
+    spot_position: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    spot_axis: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    spot_color: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    spot_falloff: NDArray = field(default_factory=lambda: np.zeros(0))
+    spot_deaddistance: NDArray = field(default_factory=lambda: np.zeros(0))
+    spot_exponent: NDArray = field(default_factory=lambda: np.zeros(0))
+
+
+@dataclass(frozen=True)
+class CameraRig:
+    """The eye and the four viewport corners, in world space, each ``(3,)``."""
+
+    eye: NDArray
+    lower_left: NDArray
+    lower_right: NDArray
+    upper_left: NDArray
+    upper_right: NDArray
+
+
+@dataclass(frozen=True)
+class World:
+    """A scene as arrays: what every stage after flattening works on.
+
+    Attributes
+    ----------
+    shapes : tuple of ShapeSet
+        The primitives of each kind the scene uses (an empty set may be left
+        out), in registration order; global primitive ids number them in that
+        order (the first set's primitives get ids ``0 .. count - 1``, the next
+        set's follow).
+    materials : MaterialTable
+    lights : LightSet
+    camera : CameraRig
+    source : str
+        The scene file, for messages.
+    textures : TextureTable or None
+        The images of textured materials (:mod:`raytracer.textures`); None when
+        no material has one.
+    """
+
+    shapes: tuple[ShapeSet, ...]
+    materials: MaterialTable
+    lights: LightSet
+    camera: CameraRig
+    source: str = "<scene>"
+    textures: TextureTable | None = None
+
+    @property
+    def dtype(self) -> np.dtype:
+        """The floating-point type of the geometry."""
+        return self.camera.eye.dtype
+
+    @property
+    def primitive_count(self) -> int:
+        """Primitives of every kind."""
+        return sum(s.count for s in self.shapes)
+
+    def primitive_counts(self) -> dict[str, int]:
+        """Primitives per kind name, e.g. ``{"sphere": 5, "triangle": 6320}``."""
+        return {s.kind: s.count for s in self.shapes}
+
+    def of_kind(self, kind: str) -> ShapeSet | None:
+        """The set of primitives of kind ``kind`` (``"sphere"``, ...), None if there are none."""
+        return next((s for s in self.shapes if s.kind == kind), None)
+
+    def first_ids(self) -> list[int]:
+        """The global id of each set's first primitive."""
+        return [int(v) for v in np.cumsum([0] + [s.count for s in self.shapes])[:-1]]
+
+    def material_ids(self) -> NDArray:
+        """``(P,)`` material id of every primitive, by global id."""
+        parts = [s.material for s in self.shapes]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
+
+    def astype(self, dtype: DTypeLike) -> World:
+        """The same world with every float array in ``dtype``."""
+        dtype = np.dtype(dtype)
+
+        def cast(obj):
+            changes = {}
+            for name, value in vars(obj).items():
+                if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+                    changes[name] = value.astype(dtype)
+            return replace(obj, **changes)
+
+        return replace(
+            self,
+            shapes=tuple(s.astype(dtype) for s in self.shapes),
+            materials=cast(self.materials),
+            lights=cast(self.lights),
+            camera=cast(self.camera),
+        )
+
+    def coordinate_scale(self) -> float:
+        """The largest absolute world coordinate of any geometry, light or the eye."""
+        parts = [np.abs(self.camera.eye).max(initial=0.0)]
+        parts.extend(s.extent() for s in self.shapes)
+        if len(self.lights.point_position):
+            parts.append(np.abs(self.lights.point_position).max())
+        if len(self.lights.spot_position):
+            parts.append(np.abs(self.lights.spot_position).max())
+        if len(self.lights.area_position):
+            reach = np.abs(self.lights.area_u) + np.abs(self.lights.area_v)
+            parts.append((np.abs(self.lights.area_position) + reach).max())
+        return float(max(parts))
+
+    def smallest_feature(self) -> float:
+        """The size of the smallest detail of any primitive (0 with none)."""
+        return float(min((s.smallest_feature() for s in self.shapes), default=0.0))
+
+
+# --------------------------------------------------------------------------------------
+# Flattening
+
+
+@dataclass
+class _Collector:
+    """Mutable state of one walk over the instance graph."""
+
+    scene: model.Scene
+    material_ids: dict[str, int]
+    # One collector per registered primitive kind, by kind name.
+    collectors: dict[str, Any]
+    ambient: NDArray = field(default_factory=lambda: np.zeros(3))
+    directional: list = field(default_factory=list)
+    point: list = field(default_factory=list)
+    area: list = field(default_factory=list)
+    spot: list = field(default_factory=list)
+    camera: CameraRig | None = None
+    # Objects one instance of each definition adds (from _check_size).
+    sizes: dict[str, int] = field(default_factory=dict)
+    # Per primitive kind: the instances placed, in order, and the number of
+    # primitives placed up to and including each (to name the instance that
+    # put a given primitive out of range).
+    placed: dict[str, tuple[list[int], list[model.Instance]]] = field(default_factory=dict)
+
+
+def _texture_table(materials: list) -> TextureTable | None:
+    """The materials' texture images (:func:`raytracer.world.textures.table`), None without any.
+
+    The texture module (and imageio behind it) is imported only for a scene that has one.
+    """
+    if all(getattr(m, "texture", None) is None for m in materials):
+        return None
+    from raytracer.world import textures
+
+    return textures.table(materials)
+
+
+def flatten(
+    scene: model.Scene, *, smooth: bool = False, max_primitives: int | None = None
+) -> World:
+    """Walk the rendered group and build the world arrays.
+
+    Parameters
+    ----------
+    scene : Scene
+        A parsed scene.
+    smooth : bool
+        Keep averaged vertex normals of meshes for smooth shading.
+    max_primitives : int or None
+        The most objects (primitives, each triangle of a mesh counting, lights and
+        cameras) the rendered group may expand to; None: :data:`MAX_PRIMITIVES`.
+        The count is made, reading the meshes, before anything is placed.
+
+    Returns
+    -------
+    World
+        In float64.
+
+    Raises
+    ------
+    SceneError
+        No camera in the rendered group, a singular or overflowing transform on a
+        sphere, mesh or camera, a directional light without a direction, a scene
+        that expands to more than ``max_primitives`` objects, a mesh or texture
+        file that cannot be read, or geometry beyond the supported range
+        (:mod:`raytracer.limits`: world coordinates up to 1e50, spheres and the
+        camera's viewport at least 1e-50 across).
+    """
+    defs = scene.definitions
+    materials = [d for d in defs.values() if isinstance(d, model.Material)]
+    table = _material_table(materials)
+    ids = {m.name: i for i, m in enumerate(materials)}
+    root = defs[scene.render]
+
+    options = registry.FlattenOptions(smooth=smooth, material_ids=ids)
+    kinds = registry.kinds()
+    out = _Collector(scene, ids, {kind.name: kind.collector(options) for kind in kinds})
+    limit = MAX_PRIMITIVES if max_primitives is None else max_primitives
+    out.sizes = _check_size(scene, root, out.collectors, limit)
+    _walk(out, root, np.eye(4))
+    if out.camera is None:
+        raise SceneError(
+            f"no camera is instanced in the rendered group '{root.name}'", scene.render_where
+        )
+    sets = [out.collectors[kind.name].finish() for kind in kinds]
+    _check_extents(sets, out.placed, scene.render_where)
+    return World(
+        shapes=tuple(s for s in sets if s.count),
+        materials=table,
+        lights=_light_set(out),
+        camera=out.camera,
+        source=str(scene.path),
+        textures=_texture_table(materials),
+    )
+
+
+def _check_size(
+    scene: model.Scene, root: model.Group, collectors: dict[str, Any], limit: int
+) -> dict[str, int]:
+    """Count what the rendered group expands to, and refuse it beyond ``limit`` objects.
+
+    Nothing is placed yet: a kind's collector may say how many primitives one
+    instance of a definition adds (``count(definition)``; the mesh kind reads the
+    OBJ file to tell), and every other instanced object counts 1.
+
+    Returns
+    -------
+    dict of str to int
+        The objects one instance of each definition the rendered group reaches adds.
+    """
+    defs = scene.definitions
+    # What the rendered group reaches: nothing else is read or counted.
+    reached = {root.name}
+    pending = [root]
+    while pending:  # an explicit stack: groups may nest thousands deep
+        for inst in pending.pop().instances:
+            if inst.target not in reached:
+                reached.add(inst.target)
+                if isinstance(defs[inst.target], model.Group):
+                    pending.append(defs[inst.target])
+    sizes: dict[str, int] = {}
+    # Groups can only hold what was defined before them, so definition order is a
+    # topological order: every group's parts are counted before it.
+    for name, d in defs.items():
+        if name not in reached:
+            continue
+        if isinstance(d, model.Group):
+            sizes[name] = sum(sizes[i.target] for i in d.instances)
+            if sizes[name] > limit:
+                raise SceneError(
+                    f"group '{name}' expands to {sizes[name]:,} objects after instancing"
+                    " (primitives, each triangle of a mesh counting, lights and cameras),"
+                    f" more than the limit of {limit:,}; --max-primitives sets the limit",
+                    d.where,
+                )
+            continue
+        kind = registry.for_definition(d)
+        count = getattr(collectors[kind.name], "count", None) if kind is not None else None
+        sizes[name] = int(count(d)) if count is not None else 1
+    return sizes
+
+
+def _walk(out: _Collector, group: model.Group, parent: NDArray) -> None:
+    """Visit every instance below ``group`` depth first, in file order.
+
+    An explicit stack instead of recursion: a hostile file may nest groups
+    thousands deep.
+    """
+    defs = out.scene.definitions
+    kinds: dict[type, registry.ShapeKind | None] = {}  # for_definition, once per type
+    # Each instance's own matrix, once: a group placed many times repeats its instances.
+    local: dict[int, NDArray] = {}
+    stack = [(inst, parent) for inst in reversed(group.instances)]
+    while stack:
+        inst, outer = stack.pop()
+        target = defs[inst.target]
+        if id(inst) not in local:
+            local[id(inst)] = transforms.compose(inst.transforms)
+        m = outer @ local[id(inst)]
+        if not np.isfinite(m).all():
+            raise SceneError(f"the transform of instance '{inst.name}' overflows", inst.where)
+        if isinstance(target, model.Group):
+            stack.extend((child, m) for child in reversed(target.instances))
+            continue
+        if type(target) not in kinds:
+            kinds[type(target)] = registry.for_definition(target)
+        kind = kinds[type(target)]
+        if kind is not None:
+            what = kind.noun.split(" ", 1)[-1]
+            _check_in_range(inst, m, what)
+            smallest = _check_invertible(inst, m, what)
+            if isinstance(target, model.Sphere):
+                _check_size_of(inst, smallest * target.radius, "sphere", "at its thinnest")
+            out.collectors[kind.name].add(target, m, out.material_ids[target.material], inst)
+            ends, placed = out.placed.setdefault(kind.name, ([], []))
+            ends.append((ends[-1] if ends else 0) + out.sizes.get(inst.target, 1))
+            placed.append(inst)
+        elif isinstance(target, model.Light):
+            _check_in_range(inst, m, "light")
+            if target.kind == model.LightKind.AREA:
+                # The square's corners: the centre plus half of each edge, M S(s).
+                reach = np.abs(m[:3, 3]) + 0.5 * target.size * np.abs(m[:3, :3]).sum(axis=1)
+                _check_reach(inst, float(reach.max()), "area light")
+            _add_light(out, target, inst, m)
+        elif isinstance(target, model.Camera):
+            _check_in_range(inst, m, "camera")
+            _check_invertible(inst, m, "camera")
+            out.camera = _place_camera(target, m)
+            _check_viewport(inst, out.camera)
+
+
+def _check_in_range(inst: model.Instance, m: NDArray, what: str) -> None:
+    """Refuse a composed transform with entries beyond the supported range.
+
+    Object-space values are at most :data:`MAX_MAGNITUDE` too (the parser and
+    the OBJ reader check them), so what the collectors compute from the two
+    stays finite; the world positions themselves are checked once placed.
+    """
+    largest = float(np.abs(m[:3]).max())
+    if largest > MAX_MAGNITUDE:
+        raise SceneError(
+            f"instance '{inst.name}' places its {what} beyond the supported range: its"
+            f" transform, composed with its groups', has entries up to {largest:.3g}"
+            f" (magnitudes up to {MAX_MAGNITUDE:g}, docs/robustness.md)",
+            inst.where,
+        )
+
+
+def _check_reach(inst: model.Instance, reach: float, what: str) -> None:
+    if not reach <= MAX_MAGNITUDE:
+        raise SceneError(
+            f"instance '{inst.name}' places its {what} beyond the supported range: world"
+            f" coordinates reach {reach:.3g} (magnitudes up to {MAX_MAGNITUDE:g},"
+            " docs/robustness.md)",
+            inst.where,
+        )
+
+
+def _check_size_of(inst: model.Instance, size: float, what: str, how: str) -> None:
+    if not size >= MIN_SIZE:
+        raise SceneError(
+            f"instance '{inst.name}' makes its {what} {size:.3g} across {how}, smaller than"
+            f" the supported {MIN_SIZE:g} (docs/robustness.md)",
+            inst.where,
+        )
+
+
+def _check_viewport(inst: model.Instance, rig: CameraRig) -> None:
+    """Refuse a placed viewport outside the supported range, or too small to aim rays by."""
+    corners = (rig.eye, rig.lower_left, rig.lower_right, rig.upper_left, rig.upper_right)
+    _check_reach(inst, float(max(np.abs(c).max() for c in corners)), "camera's viewport")
+    across = rig.lower_right - rig.lower_left
+    up = rig.upper_left - rig.lower_left
+    _check_size_of(inst, float(np.linalg.norm(across)), "camera's viewport", "(l to r)")
+    _check_size_of(inst, float(np.linalg.norm(up)), "camera's viewport", "(b to t)")
+    normal = np.cross(across, up)
+    length = float(np.linalg.norm(normal))  # 0 only for a viewport with parallel sides
+    depth = abs(float(np.dot(rig.lower_left - rig.eye, normal))) / length if length > 0 else 0.0
+    _check_size_of(inst, depth, "camera's viewport", "from the eye (n)")
+
+
+def _check_extents(
+    sets: list[ShapeSet],
+    placed: dict[str, tuple[list[int], list[model.Instance]]],
+    fallback: Location,
+) -> None:
+    """Refuse primitives placed beyond the supported range, naming the instance that put them there.
+
+    One pass over each set's extent (O(primitives)); the culprit is looked for
+    only when there is one.
+    """
+    for s in sets:
+        if not s.count or s.extent() <= MAX_MAGNITUDE:
+            continue
+        first = None
+        # Only on the way to an error: the shapes' own set-up may overflow on such
+        # coordinates, which would say nothing the error does not.
+        with np.errstate(all="ignore"):
+            if hasattr(s, "bounds"):  # the built-in sets give their boxes directly
+                boxes = [(np.arange(s.count), *s.bounds())]
+            else:
+                boxes = [(shape.ids, *shape.bounds()) for shape in s.shapes(0)]
+        for ids, lo, hi in boxes:
+            out = ((np.abs(lo) > MAX_MAGNITUDE) | (np.abs(hi) > MAX_MAGNITUDE)).any(axis=1)
+            if out.any():
+                index = int(ids[out].min())
+                first = index if first is None else min(first, index)
+        ends, insts = placed.get(s.kind, ([], []))
+        at = bisect.bisect_right(ends, first) if first is not None else len(insts)
+        what = next(
+            (k.noun.split(" ", 1)[-1] for k in registry.kinds() if k.name == s.kind), s.kind
+        )
+        if at < len(insts):
+            _check_reach(insts[at], s.extent(), what)
+        raise SceneError(
+            f"a {what} is placed beyond the supported range: world coordinates reach"
+            f" {s.extent():.3g} (magnitudes up to {MAX_MAGNITUDE:g}, docs/robustness.md)",
+            fallback,
+        )
+
+
+def _check_invertible(inst: model.Instance, m: NDArray, what: str) -> float:
+    """Refuse singular maps (they flatten the object), warn about near-singular ones.
+
+    Returns the smallest singular value of the linear part: how much the map
+    shrinks the object at most.
+    """
+    singular = np.linalg.svd(m[:3, :3], compute_uv=False)
+    smallest, largest = singular[-1], singular[0]
+    if not smallest > 0 or largest / smallest > _SINGULAR_CONDITION:
+        raise SceneError(
+            f"singular transform: instance '{inst.name}' flattens its {what} "
+            f"(condition number {_condition_text(largest, smallest)})",
+            _blame(inst, m),
+        )
+    if largest / smallest > _WARN_CONDITION:
+        warnings.warn(
+            f"{_blame(inst, m)}: nearly singular transform on instance '{inst.name}' "
+            f"(condition number {largest / smallest:.3g}): its {what} may render "
+            "with visible rounding error",
+            SceneWarning,
+            stacklevel=4,
+        )
+    return float(smallest)
+
+
+def _blame(inst: model.Instance, m: NDArray) -> Location:
+    """The location of the transform that makes ``m`` singular, else the instance."""
+    for t in inst.transforms:
+        if np.linalg.svd(transforms.matrix(t)[:3, :3], compute_uv=False)[-1] == 0:
+            return t.where
+    return inst.where
+
+
+def _condition_text(largest: float, smallest: float) -> str:
+    return "infinite" if not smallest > 0 else f"{largest / smallest:.3g}"
+
+
+def _add_light(out: _Collector, light: model.Light, inst: model.Instance, m: NDArray) -> None:
+    color = np.asarray(light.color, dtype=np.float64)
+    if light.kind == model.LightKind.AMBIENT:
+        out.ambient = out.ambient + color
+    elif light.kind in (model.LightKind.DIRECTIONAL, model.LightKind.SPOT):
+        # Scaled by a power of two first (exact): a transform of 1e-200 still aims it.
+        direction = _near_unit(m[:3, :3] @ np.array([0.0, 0.0, -1.0]))
+        length = np.linalg.norm(direction)
+        what = "directional" if light.kind == model.LightKind.DIRECTIONAL else "spot"
+        if not (length > 0 and np.isfinite(length)):
+            raise SceneError(
+                f"{what} light instance '{inst.name}' has no direction: its transform "
+                "maps (0, 0, -1) to zero",
+                inst.where,
+            )
+        if light.kind == model.LightKind.DIRECTIONAL:
+            out.directional.append((direction / length, color))
+        else:
+            # A point light at M(origin) aimed along M(0, 0, -1) (docs/contract.md section 10).
+            out.spot.append(
+                (
+                    m[:3, 3].copy(),
+                    direction / length,
+                    color,
+                    light.falloff,
+                    light.deaddistance,
+                    light.angularfalloff,
+                )
+            )
+    elif light.kind == model.LightKind.POINT:
+        out.point.append((m[:3, 3].copy(), color, light.falloff, light.deaddistance))
+    elif light.kind == model.LightKind.AREA:
+        # The square of side s in the light's own x-z plane, placed by M.
+        u = m[:3, :3] @ np.array([light.size, 0.0, 0.0])
+        v = m[:3, :3] @ np.array([0.0, 0.0, light.size])
+        out.area.append((m[:3, 3].copy(), u, v, color, light.falloff, light.deaddistance))
+
+
+def _near_unit(v: NDArray) -> NDArray:
+    """``v`` times the power of two that brings its largest component into [0.5, 1).
+
+    Exact, so ``v / |v|`` keeps its bits, while ``|v|`` can no longer underflow to 0
+    (or overflow) on the way.
+    """
+    largest = float(np.max(np.abs(v)))
+    if not (largest > 0 and np.isfinite(largest)):
+        return v
+    return np.ldexp(v, -np.frexp(largest)[1])
+
+
+def _place_camera(camera: model.Camera, m: NDArray) -> CameraRig:
+    def point(x: float, y: float, z: float) -> NDArray:
+        return m[:3, :3] @ np.array([x, y, z]) + m[:3, 3]
+
+    z = -camera.n
+    return CameraRig(
+        eye=m[:3, 3].copy(),
+        lower_left=point(camera.l, camera.b, z),
+        lower_right=point(camera.r, camera.b, z),
+        upper_left=point(camera.l, camera.t, z),
+        upper_right=point(camera.r, camera.t, z),
+    )
+
+
+def _material_table(materials: list[model.Material]) -> MaterialTable:
+    def column(attr: str) -> NDArray:
+        return np.array([getattr(m, attr) for m in materials], dtype=np.float64)
+
+    return MaterialTable(
+        names=tuple(m.name for m in materials),
+        color=np.array([m.color for m in materials], dtype=np.float64).reshape(-1, 3),
+        ma=column("ma"),
+        ml=column("ml"),
+        ms=column("ms"),
+        msp=column("msp"),
+        msm=column("msm"),
+        mr=column("mr"),
+        mt=column("mt"),
+        mtn=column("mtn"),
+    )
+
+
+def _light_set(out: _Collector) -> LightSet:
+    d_dir = np.array([d for d, _ in out.directional]).reshape(-1, 3)
+    d_col = np.array([c for _, c in out.directional]).reshape(-1, 3)
+    p = out.point
+    return LightSet(
+        ambient=out.ambient,
+        directional_direction=d_dir,
+        directional_color=d_col,
+        point_position=np.array([x[0] for x in p]).reshape(-1, 3),
+        point_color=np.array([x[1] for x in p]).reshape(-1, 3),
+        point_falloff=np.array([x[2] for x in p], dtype=np.float64),
+        point_deaddistance=np.array([x[3] for x in p], dtype=np.float64),
+        area_position=np.array([x[0] for x in out.area]).reshape(-1, 3),
+        area_u=np.array([x[1] for x in out.area]).reshape(-1, 3),
+        area_v=np.array([x[2] for x in out.area]).reshape(-1, 3),
+        area_color=np.array([x[3] for x in out.area]).reshape(-1, 3),
+        area_falloff=np.array([x[4] for x in out.area], dtype=np.float64),
+        area_deaddistance=np.array([x[5] for x in out.area], dtype=np.float64),
+        spot_position=np.array([x[0] for x in out.spot]).reshape(-1, 3),
+        spot_axis=np.array([x[1] for x in out.spot]).reshape(-1, 3),
+        spot_color=np.array([x[2] for x in out.spot]).reshape(-1, 3),
+        spot_falloff=np.array([x[3] for x in out.spot], dtype=np.float64),
+        spot_deaddistance=np.array([x[4] for x in out.spot], dtype=np.float64),
+        spot_exponent=np.array([x[5] for x in out.spot], dtype=np.float64),
+    )
+
+
+def load_world(path: str | Path, *, time: float = 0.0, smooth: bool = False) -> World:
+    """Parse a scene file and flatten it: ``flatten(load_scene(path, time=time))``."""
+    from raytracer.scene import load_scene
+
+    return flatten(load_scene(path, time=time), smooth=smooth)

@@ -1,0 +1,304 @@
+"""Image textures: the colour C of a hit looked up in a picture (docs/textures.md).
+
+A material with ``(texture "file.png")`` (or an MTL material with ``map_Kd``)
+takes its object colour C (docs/contract.md section 3) from an image instead of
+``(color r g b)``: wherever C appears in the Phong sum (the ambient and
+Lambertian terms, and the specular colour's ``msm`` share) the image's colour at
+the hit is used.
+
+* Images are read with imageio (PNG, JPEG, BMP and what else it reads), once
+  per file however many materials name it, as float64 in [0, 1]: 8-bit values
+  over 255 (16-bit over 65535), taken as linear colour as the output is
+  (docs/contract.md section 4: no sRGB decoding either way). Grey images give
+  grey colours; an alpha channel is dropped.
+* Texture coordinates ``(u, v)`` come from the kind of primitive hit
+  (:class:`~raytracer.shapes.base.TextureMapped`): a mesh interpolates its OBJ's
+  ``vt`` coordinates with the hit's barycentrics, a sphere maps longitude and
+  latitude in its object space. A kind without a mapping, and a triangle whose
+  corners have no ``vt``, take the texture's mean colour.
+* Lookup is bilinear between the four texels round ``(u, v)``. Texel ``(i, j)``
+  (column i from the left, row j from the top) has its centre at
+  ``u = (i + 0.5) / W``, ``v = 1 - (j + 0.5) / H``: ``v = 1`` is the top of the
+  image (row 0) and ``v = 0`` the bottom, as in OBJ files. Coordinates wrap:
+  the image repeats with period 1 in u and in v, so ``u = 1.25`` reads as 0.25,
+  and between the last column and the first (or the last row and the first)
+  the lookup blends the two.
+
+:func:`table` builds a world's :class:`TextureTable` when it is flattened; it
+is None for a world without textures, and the integrator then does nothing
+more than test that (scenes without textures render exactly as before).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from raytracer.core.errors import Location, SceneError
+
+if TYPE_CHECKING:
+    from raytracer.core.hits import SurfaceHits
+    from raytracer.world.model import World
+
+__all__ = ["MAX_TEXTURE_PIXELS", "TextureTable", "bilinear", "load_image", "table"]
+
+# The most pixels a texture may have: as float64 RGB, 24 bytes each, 1.5 GB. The
+# largest maps students used have 8.5 million.
+MAX_TEXTURE_PIXELS = 64 * 2**20
+
+
+def load_image(path: str | Path, *, where: Location | None = None) -> NDArray:
+    """Read an image file as linear colour.
+
+    Parameters
+    ----------
+    path : str or Path
+        A PNG, JPEG, BMP or other file imageio reads.
+    where : Location or None
+        Where the file is named (the ``(texture ...)`` sub-command, or an MTL
+        ``map_Kd`` line): a file that is missing or cannot be decoded is
+        reported there.
+
+    Returns
+    -------
+    (H, W, 3) float64
+        Values in [0, 1], row 0 at the top; C-contiguous.
+
+    Raises
+    ------
+    SceneError
+        The file is missing, unreadable, not an image, or holds no pixels.
+    """
+    import imageio.v3 as iio  # texture work is optional: import late
+
+    from raytracer.core.limits import MAX_INCLUDE_BYTES
+    from raytracer.io.files import read_regular
+
+    # Read as bytes (a regular file of bounded size), then decoded from memory:
+    # imageio's plugins leave files open when they fail to decode one.
+    raw = read_regular(path, limit=MAX_INCLUDE_BYTES, what="texture file", where=where)
+    try:
+        # The header first: a small file may hold a huge image (a decompression bomb).
+        pixels = _pixels(iio.improps(raw).shape)
+        if pixels > MAX_TEXTURE_PIXELS:
+            raise SceneError(
+                f"texture file '{path}' is too large: {pixels:,} pixels, and the limit is"
+                f" {MAX_TEXTURE_PIXELS:,}",
+                where,
+            )
+        data = np.asarray(iio.imread(raw))
+    except SceneError:
+        raise
+    except Exception as error:  # imageio raises many kinds for undecodable files
+        lines = str(error).splitlines()
+        reason = getattr(error, "strerror", None) or (lines[0] if lines else type(error).__name__)
+        raise SceneError(f"cannot read texture file '{path}': {reason}", where) from None
+    return _as_rgb(data, path, where)
+
+
+def _pixels(shape: tuple[int, ...]) -> int:
+    """Pixels of one frame of an image of ``shape``: (H, W), (H, W, C) or (frames, H, W, C)."""
+    if len(shape) == 4:
+        shape = shape[1:3]
+    elif len(shape) == 3:
+        shape = shape[:2]
+    return int(np.prod(shape, dtype=np.int64))
+
+
+def _as_rgb(data: NDArray, path, where) -> NDArray:
+    """An image array of any layout imageio returns, as ``(H, W, 3)`` float64 in [0, 1]."""
+    if data.ndim == 4:  # an animation (GIF): its first frame
+        data = data[0]
+    if data.ndim == 2:
+        data = data[:, :, None]
+    if data.ndim != 3 or data.shape[2] not in (1, 2, 3, 4) or 0 in data.shape:
+        raise SceneError(
+            f"texture file '{path}' is not an image of pixels (array of shape {data.shape})",
+            where,
+        )
+    channels = data.shape[2]
+    # Grey (+ alpha) becomes three equal channels; alpha is dropped.
+    rgb = data[:, :, [0, 0, 0]] if channels < 3 else data[:, :, :3]
+    out = np.ascontiguousarray(rgb, dtype=np.float64)
+    if rgb.dtype.kind == "u":
+        out /= float(np.iinfo(rgb.dtype).max)  # 0 .. max is 0 .. 1 already
+    elif rgb.dtype.kind == "i":
+        out /= float(np.iinfo(rgb.dtype).max)
+        np.clip(out, 0.0, 1.0, out=out)
+    elif rgb.dtype.kind != "b":
+        np.nan_to_num(out, copy=False)
+        np.clip(out, 0.0, 1.0, out=out)
+    return out
+
+
+def bilinear(image: NDArray, u: NDArray, v: NDArray) -> NDArray:
+    """Bilinear lookup of an image at texture coordinates, wrapping (see the module notes).
+
+    Parameters
+    ----------
+    image : (H, W, 3) float
+        Row 0 at the top.
+    u, v : (N,) float
+        Texture coordinates; every value is finite.
+
+    Returns
+    -------
+    (3, N) float64
+        The colour at each ``(u, v)``.
+
+    Notes
+    -----
+    With ``x = u W - 1/2`` and ``y = (1 - v) H - 1/2`` (texel centres at whole
+    numbers), ``i = floor(x)``, ``j = floor(y)``, ``a = x - i``, ``b = y - j``,
+    the colour is ``(1-a)(1-b) T[j, i] + a(1-b) T[j, i+1] + (1-a) b T[j+1, i]
+    + a b T[j+1, i+1]``, indices taken modulo the image size.
+
+    Examples
+    --------
+    >>> image = np.zeros((2, 2, 3))
+    >>> image[0, 0] = 1.0  # the top-left texel, centred at (0.25, 0.75)
+    >>> bilinear(image, np.array([0.25, 0.5, 0.75]), np.array([0.75, 0.75, 0.25]))[0].tolist()
+    [1.0, 0.5, 0.0]
+    """
+    height, width = image.shape[:2]
+    x = np.asarray(u, dtype=np.float64) * width - 0.5
+    y = (1.0 - np.asarray(v, dtype=np.float64)) * height - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    a, b = x - x0, y - y0
+    # np.mod of floats is exact, and its result lies in [0, size): a valid index.
+    i0 = np.mod(x0, width).astype(np.intp)
+    j0 = np.mod(y0, height).astype(np.intp)
+    i1 = i0 + 1
+    i1[i1 == width] = 0
+    j1 = j0 + 1
+    j1[j1 == height] = 0
+    flat = image.reshape(-1, 3)
+    top = (1 - a)[:, None] * flat[j0 * width + i0] + a[:, None] * flat[j0 * width + i1]
+    bottom = (1 - a)[:, None] * flat[j1 * width + i0] + a[:, None] * flat[j1 * width + i1]
+    return ((1 - b)[:, None] * top + b[:, None] * bottom).T
+
+
+@dataclass(frozen=True)
+class TextureTable:
+    """The textures of a world, and which material uses which.
+
+    Attributes
+    ----------
+    images : tuple of (H, W, 3) float64
+        Each texture file once.
+    of_material : (M,) intp
+        The texture of each material id, ``-1`` for an untextured material.
+    paths : tuple of Path
+        The file each image was read from.
+    """
+
+    images: tuple[NDArray, ...]
+    of_material: NDArray
+    paths: tuple[Path, ...] = ()
+    # Worked out when first needed: most hits have texture coordinates.
+    _means: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def mean(self, k: int) -> NDArray:
+        """The plain mean of texture ``k``'s texels, ``(3,)``: the colour of unmapped hits."""
+        if k not in self._means:
+            self._means[k] = self.images[k].reshape(-1, 3).mean(axis=0)
+        return self._means[k]
+
+    def colors(self, world: World, at: SurfaceHits, color: NDArray) -> NDArray:
+        """The object colour C of each hit: ``color`` with textured hits' replaced.
+
+        Parameters
+        ----------
+        world : World
+            The world the hits are in (its kinds map points to texture coordinates).
+        at : SurfaceHits
+        color : (3, N) float
+            Each hit's material colour.
+
+        Returns
+        -------
+        (3, N) float
+            In ``color``'s dtype; ``color`` itself when no hit is on a textured material.
+        """
+        texture = self.of_material[at.material]
+        hit = np.flatnonzero(texture >= 0)
+        if not hit.size:
+            return color
+        uv = texcoords(world, at.prim[hit], at.point[:, hit])
+        out = color.copy()
+        texture = texture[hit]
+        for k in np.unique(texture):
+            mine = np.flatnonzero(texture == k)
+            values = np.empty((3, mine.size))
+            u, v = uv[0, mine], uv[1, mine]
+            mapped = np.isfinite(u) & np.isfinite(v)
+            if not mapped.all():
+                values[:, ~mapped] = self.mean(int(k))[:, None]
+            if mapped.any():
+                values[:, mapped] = bilinear(self.images[k], u[mapped], v[mapped])
+            out[:, hit[mine]] = values
+        return out
+
+
+def texcoords(world: World, prim: NDArray, points: NDArray) -> NDArray:
+    """Texture coordinates of hits by global primitive id, ``(2, N)``; NaN where unmapped.
+
+    Each kind's set answers for its own primitives when it implements
+    :class:`~raytracer.shapes.base.TextureMapped`; the others' hits stay NaN.
+    """
+    from raytracer.shapes.base import TextureMapped
+
+    uv = np.full((2, prim.size), np.nan)
+    for first, shapes in zip(world.first_ids(), world.shapes, strict=True):
+        if not isinstance(shapes, TextureMapped):
+            continue
+        mine = np.flatnonzero((prim >= first) & (prim < first + shapes.count))
+        if mine.size:
+            uv[:, mine] = shapes.texcoords(prim[mine] - first, points[:, mine])
+    return uv
+
+
+def table(materials: Sequence) -> TextureTable | None:
+    """The textures the materials name, each file read once; None if none has one.
+
+    Parameters
+    ----------
+    materials : sequence of raytracer.scene.model.Material
+        In material-id order. A material's ``texture`` (a path, or None) and
+        ``texture_where`` (where the file is named) are read.
+
+    Raises
+    ------
+    SceneError
+        A texture file is missing or unreadable, at the place that names it.
+    """
+    of_material = np.full(len(materials), -1, dtype=np.intp)
+    seen: dict[str, int] = {}
+    images: list[NDArray] = []
+    paths: list[Path] = []
+    for i, material in enumerate(materials):
+        path = getattr(material, "texture", None)
+        if path is None:
+            continue
+        key = _file_key(Path(path))
+        if key not in seen:
+            seen[key] = len(images)
+            images.append(load_image(path, where=getattr(material, "texture_where", None)))
+            paths.append(Path(path))
+        of_material[i] = seen[key]
+    if not images:
+        return None
+    return TextureTable(tuple(images), of_material, tuple(paths))
+
+
+def _file_key(path: Path) -> str:
+    """One key per file, however its path is spelled (``a/../b.png`` and ``b.png``)."""
+    try:
+        return str(path.resolve())
+    except (OSError, RuntimeError):
+        return str(path)
