@@ -734,7 +734,7 @@ def run_animation(scene: Path, *args: str, repeat: int = 1) -> dict:
 def shipped(scene: Path, size: tuple[int, int], spp: int, frames: int = 1) -> dict:
     """Bytes each worker receives for a scene: its job per frame (world, plan, BVH), pickled.
 
-    Each frame's job reaches each worker at most once (:mod:`raytracer.cluster`); a tile's
+    Each frame's job reaches each worker at most once (:mod:`raytracer.jobs.cluster`); a tile's
     task adds its tile (a few hundred bytes) and its result comes back as
     ``height x width x 3`` float64 pixels.
     """

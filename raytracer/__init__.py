@@ -7,9 +7,9 @@ The public surface:
 * :func:`render` and :func:`render_terms`: images, and their per-term parts,
   with the options of :class:`RenderSettings`;
 * :func:`render_frames`: the images of an animation, frame by frame
-  (:mod:`raytracer.frames`);
+  (:mod:`raytracer.jobs.frames`);
 * :func:`cast_rays`: nearest hits of any rays against a scene;
-* :mod:`raytracer.shading`: the Phong terms as array functions, the ones the
+* :mod:`raytracer.integrator.shading`: the Phong terms as array functions, the ones the
   renderer itself calls.
 """
 

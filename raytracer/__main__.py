@@ -1,4 +1,4 @@
-"""``python -m raytracer``: see :mod:`raytracer.cli`."""
+"""``python -m raytracer``: see :mod:`raytracer.cli.main`."""
 
 import sys
 

@@ -14,10 +14,10 @@ import pytest
 import raytracer
 from raytracer.cli.main import main
 from raytracer.io.animations import Output, check_output, write_frames
+from raytracer.io.framenames import frame_name
 from raytracer.jobs.frames import (
     FrameError,
     FrameRange,
-    frame_name,
     frame_times,
     iter_frames,
     render_frames,

@@ -558,11 +558,13 @@ def test_safe_mode_renders_files_from_the_include_path(submission):
 
 
 def test_a_floating_point_warning_that_gets_through_is_one_sentence(capsys):
-    from raytracer.cli import main as cli
+    from raytracer.cli import messages
 
-    cli._numeric["reported"] = False
+    messages._numeric["reported"] = False
     for _ in range(3):
-        cli._show_warning(RuntimeWarning("overflow encountered in multiply"), RuntimeWarning, "", 0)
+        messages.show_warning(
+            RuntimeWarning("overflow encountered in multiply"), RuntimeWarning, "", 0
+        )
     err = capsys.readouterr().err
     assert err == (
         "raytracer: warning: floating-point trouble while rendering (overflow encountered in"

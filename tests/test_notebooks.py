@@ -10,7 +10,7 @@ are made when they run. That keeps every file well under 1 MiB and the diffs
 readable; ``test_committed_clean`` holds them to it.
 
 The notebooks teach the public API as it is meant to be used (issue 12): what goes
-into ``cast_rays`` and ``raytracer.shading`` is never transposed on the way, since
+into ``cast_rays`` and ``raytracer.integrator.shading`` is never transposed on the way, since
 both use the component-major layout; ``test_no_transpose_into_the_api`` reads the
 code cells for it.
 """

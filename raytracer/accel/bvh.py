@@ -14,7 +14,7 @@ by box tests, all vectorised, so that Python only loops over tree levels:
    At a leaf a packet is split into its rays, each slab-tested on its own. The
    result is every ``(ray, leaf)`` pair whose box the ray's segment meets.
 2. **Leaves** are then tested as flat ``(ray, primitive)`` lists by the caller
-   (:mod:`raytracer.tree`), nearest-entered leaves first.
+   (:mod:`raytracer.accel.tree`), nearest-entered leaves first.
 
 The build uses the binned surface area heuristic (SAH), with leaves of at most
 ``leaf_size`` primitives.

@@ -2,7 +2,7 @@
 
 What the notebooks and the property tests use to look at the intersection math
 directly, without rendering. Arrays are component-major, as everywhere in the
-public API (and in :mod:`raytracer.shading`, so that what this returns can be
+public API (and in :mod:`raytracer.integrator.shading`, so that what this returns can be
 shaded as it is): a batch of vectors is ``(3, ...)``, for example ``(3, N)`` or
 an image of rays ``(3, H, W)``.
 """

@@ -1,13 +1,13 @@
 """A shape under a BVH: nearest hits in two rounds, shadow rays through light buffers.
 
-The tree (:mod:`raytracer.accel`) yields, per ray, the leaves whose boxes it
+The tree (:mod:`raytracer.accel.bvh`) yields, per ray, the leaves whose boxes it
 meets; this module turns those into primitive tests:
 
 * nearest hits are tested in two rounds: first each ray's nearest-entered leaf,
   then only the leaves the ray enters before the nearest hit found so far (front
   to back, without a per-ray loop);
 * shadow rays of a light look up the primitives they may meet in that light's
-  buffer (:mod:`raytracer.lightbuffer`), built once per light and cached; rays
+  buffer (:mod:`raytracer.accel.lightbuffer`), built once per light and cached; rays
   in crowded cells, and shadow rays of no particular light, traverse the tree.
 """
 
@@ -109,7 +109,7 @@ class Tree:
     def buffer_for(self, rays: ShadowBatch) -> LightBuffer | ParallelBuffer | None:
         """The light buffer for the light a batch of shadow rays serves (cached), if any.
 
-        Only where it pays (:mod:`raytracer.lightbuffer`) is there one; None for
+        Only where it pays (:mod:`raytracer.accel.lightbuffer`) is there one; None for
         rays of no particular light.
         """
         return cached_buffer(self.buffers, self.shape, rays, MAX_BUFFERS)

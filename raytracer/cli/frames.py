@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from raytracer.cli import messages
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
 from raytracer.io.animations import DEFAULT_FPS, FrameWriter, check_output
@@ -117,9 +118,7 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
             first.append(scene)
             note = getattr(scene, "dialect_note", "")
             if note:
-                from raytracer.cli.main import _note
-
-                print(_note(note), file=sys.stderr)
+                print(messages.note(note), file=sys.stderr)
             found = [("a file the scene reads", p) for p in getattr(scene, "inputs", ())]
             if found:
                 check_outputs(outputs, [("the scene file", args.scene), *found])

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from raytracer.cli import messages
+from raytracer.cli.messages import note, show_warning
 from raytracer.core import interrupts, limits
 from raytracer.core.errors import RenderWarning, SceneError, SceneWarning
 from raytracer.core.settings import RenderSettings
@@ -262,10 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _check_arguments(parser, args)
-    warnings.showwarning = _show_warning
+    warnings.showwarning = show_warning
     warnings.simplefilter("default", SceneWarning)
     warnings.simplefilter("default", RenderWarning)
-    _numeric["reported"] = False
+    messages.reset()
     _clamp_workers(args)
     time_limit = args.time_limit
     if time_limit is None and args.safe:
@@ -347,7 +349,7 @@ def _render(args: argparse.Namespace) -> int:
         safe=args.safe,
     )
     if scene.dialect_note:
-        print(_note(scene.dialect_note), file=sys.stderr)
+        print(note(scene.dialect_note), file=sys.stderr)
     if scene.inputs:
         check_outputs(outputs, inputs + [("a file the scene reads", p) for p in scene.inputs])
     world = flatten(scene, smooth=args.smooth, max_primitives=args.max_primitives)
@@ -437,42 +439,6 @@ def _summary(args, result, wall: float) -> str:
         f"({total / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s). "
         f"{str(result.plan).capitalize()}."
     )
-
-
-_LOCATED = re.compile(r"^(?P<where>[^\n]*?:\d+:\d+): (?P<message>.*)$", re.DOTALL)
-
-
-# NumPy's floating-point warnings ("overflow encountered in multiply"). The
-# supported range (docs/robustness.md) is meant to rule them out; should one get
-# through anyway, the user gets one sentence, not NumPy's words (once per process).
-_NUMERIC = re.compile(r"(overflow|invalid value|divide by zero|underflow) encountered in")
-_numeric = {"reported": False}
-
-
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Print warnings compiler-style: ``file:line:col: warning: message``."""
-    text = str(message)
-    if issubclass(category, RuntimeWarning) and _NUMERIC.search(text):
-        if _numeric["reported"]:
-            return
-        _numeric["reported"] = True
-        text = (
-            f"floating-point trouble while rendering ({_NUMERIC.search(text)[0]} NumPy): the"
-            " scene goes beyond what the renderer supports (docs/robustness.md), and some"
-            " pixels may be wrong"
-        )
-    match = _LOCATED.match(text)
-    if match:
-        text = f"{match['where']}: warning: {match['message']}"
-    else:
-        text = f"raytracer: warning: {text}"
-    print(text, file=sys.stderr if file is None else file)
-
-
-def _note(text: str) -> str:
-    """``file:line:col: note: message``, compiler-style, for a located remark."""
-    match = _LOCATED.match(text)
-    return f"{match['where']}: note: {match['message']}" if match else f"raytracer: note: {text}"
 
 
 def _describe(error: Exception) -> str:

@@ -11,7 +11,7 @@ number per sample, a function of the seed and the sample's place in the image.
 
 A tile's samples are laid out as a sub-pixel image of ``(h k) x (w k)``; the
 *sample index* of a ray is its flat position in that image, which is what the
-film reduces (:mod:`raytracer.film`). Rays are generated in blocks of
+film reduces (:mod:`raytracer.integrator.film`). Rays are generated in blocks of
 ``BLOCK x BLOCK`` sub-pixels rather than row by row, so that consecutive rays
 are neighbours on screen: the BVH traverses runs of consecutive rays as packets.
 """
@@ -87,7 +87,7 @@ def camera_rays(
     jitter_seed : int or None
         Jitter the samples inside their grid cells, with offsets drawn from this
         seed and each sample's place in the whole image (so any tiling gives the
-        same rays, :mod:`raytracer.sampling`); None for the regular grid of docs/contract.md.
+        same rays, :mod:`raytracer.core.sampling`); None for the regular grid of docs/contract.md.
 
     Returns
     -------

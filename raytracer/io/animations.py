@@ -5,7 +5,7 @@ Outputs, by the name given (checked by :func:`check_output` before any rendering
 * a name with a frame field writes one image per frame: ``{frame}`` (the frame
   number padded to four digits, as ``%04d``), ``{frame:03d}`` (any Python format
   of an int) or printf's ``%04d``; frames count from 0 (the names:
-  :func:`raytracer.jobs.frames.frame_name`); the extension picks the image format as
+  :func:`raytracer.io.framenames.frame_name`); the extension picks the image format as
   for one image (``.png``, ``.jpg``, ``.ppm``, ``.npy``);
 * ``.gif``: one looping GIF (Pillow through imageio; GIF keeps 256 colours per
   frame and delays in hundredths of a second, so 24 fps plays at 25);
@@ -28,16 +28,21 @@ import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer.io.framenames import FIELD, frame_name, has_frame_field
 from raytracer.io.images import check_output_path, to_8bit, write_image
-from raytracer.jobs.frames import _FIELD, frame_name, has_frame_field
 
-if TYPE_CHECKING:
-    from raytracer.jobs.frames import Frame
+
+class NumberedImage(Protocol):
+    """What :func:`write_frames` needs of a frame (:class:`raytracer.jobs.render.Frame`)."""
+
+    index: int
+    image: NDArray
+
 
 DEFAULT_FPS = 24.0
 # imageio-ffmpeg's scale, 0 to 10 (10 best); 7 is libx264 at CRF 15, visually lossless.
@@ -106,7 +111,7 @@ def check_output(
     if not (math.isfinite(fps) and fps > 0):
         raise ValueError(f"--fps must be a positive number, got {fps}")
     suffix = path.suffix.lower()
-    if _FIELD.search(str(path.parent)):
+    if FIELD.search(str(path.parent)):
         raise ValueError(f"the frame field must be in the file name, not the folder: '{path}'")
     if has_frame_field(path):
         try:
@@ -281,14 +286,14 @@ class FrameWriter:
         self._staged.commit(then=then)
 
 
-def write_frames(output: Output, frames: Iterable[Frame]) -> int:
+def write_frames(output: Output, frames: Iterable[NumberedImage]) -> int:
     """Write frames as they come; all of them, or (on any error or Ctrl-C) nothing.
 
     Parameters
     ----------
     output : Output
         From :func:`check_output`.
-    frames : iterable of Frame
+    frames : iterable of NumberedImage
         In order.
 
     Returns

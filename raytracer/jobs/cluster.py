@@ -8,7 +8,7 @@ worker that has it, when its first tile needs it), and each tile of
 :func:`raytracer.jobs.render.render_job_tile`, the function the local pool calls, box
 filter included. The tiles are cut from the render settings alone, never from
 the cluster's shape, and a tile's pixels depend only on the job and the tile
-(jitter is keyed by each sample's place in the image, :mod:`raytracer.sampling`),
+(jitter is keyed by each sample's place in the image, :mod:`raytracer.core.sampling`),
 so the image is bit-identical to the local render for any number of workers,
 whichever worker renders which tile, and whatever order they finish in.
 
@@ -229,7 +229,8 @@ def _own_copy(job):
     return copies[key][1]
 
 
-def _worker_address() -> str:
+def worker_address() -> str:
+    """The address of the Dask worker running this task, or "local" outside one."""
     try:
         from distributed import get_worker
 
@@ -243,7 +244,7 @@ def render_tile_task(job, tile: Tile) -> tuple[NDArray, Stats, str]:
     from raytracer.jobs.render import render_job_tile
 
     _, images, stats = render_job_tile(_own_copy(job), tile)
-    return images["beauty"], stats, _worker_address()
+    return images["beauty"], stats, worker_address()
 
 
 # --------------------------------------------------------------------------------------
@@ -343,7 +344,7 @@ class _Frames:
     # The caller's side
 
     def __iter__(self):
-        from raytracer.jobs.frames import Frame
+        from raytracer.jobs.render import Frame
 
         self.feeder.start()
         for index in range(len(self.times)):

@@ -7,7 +7,7 @@ section 1). Frame ``i`` of ``N`` is the scene read at
 
 and rendered exactly as ``--time t_i`` renders it, so every frame is bit-identical
 to the single image of its time, here, in a process pool or on a Dask cluster
-(:mod:`raytracer.cluster`).
+(:mod:`raytracer.jobs.cluster`).
 
 A frame whose scene does not read (an expression that divides by zero at its
 ``t``) is a :class:`FrameError`: the ``file:line:col`` of the expression, the
@@ -15,9 +15,9 @@ frame and its time. Every expression of the file is evaluated at every frame's
 time before the first frame renders, so such a frame fails in a moment, not
 after hours of rendering.
 
-The names of numbered frames (:func:`frame_name`) are filled in here; writing
-the frames (numbered images, a GIF, an MP4) is :mod:`raytracer.animation_io`'s
-work, and the ``--frames`` command line :mod:`raytracer.cli_frames`'.
+The names of numbered frames are :mod:`raytracer.io.framenames`; writing
+the frames (numbered images, a GIF, an MP4) is :mod:`raytracer.io.animations`'s
+work, and the ``--frames`` command line :mod:`raytracer.cli.frames`'.
 
 From Python, :func:`render_frames` yields the images and :func:`iter_frames` the
 frames with their times and ray counts::
@@ -31,7 +31,6 @@ frames with their times and ray counts::
 from __future__ import annotations
 
 import math
-import re
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -44,15 +43,11 @@ from numpy.typing import NDArray
 
 from raytracer.core.errors import SceneError
 from raytracer.core.settings import RenderSettings
-from raytracer.core.stats import Stats
+from raytracer.jobs.render import Frame
 
 if TYPE_CHECKING:
-    from raytracer.integrator.plan import Plan
     from raytracer.scene.model import Scene
     from raytracer.world.model import World
-
-# A frame field: {frame}, {frame:SPEC} or printf's %d with an optional zero-padded width.
-_FIELD = re.compile(r"\{frame(?::(?P<spec>[^{}]*))?\}|%(?P<width>0?\d*)d")
 
 
 class FrameError(SceneError):
@@ -153,67 +148,7 @@ def frame_times(frames: FrameRange | str | Iterable[float]) -> NDArray:
 
 
 # --------------------------------------------------------------------------------------
-# Names of numbered frames
-
-
-def has_frame_field(path: str | Path) -> bool:
-    """Whether a file name holds a frame field (``{frame}``, ``{frame:SPEC}``, ``%04d``)."""
-    return _FIELD.search(Path(path).name) is not None
-
-
-def frame_name(template: str, frame: int) -> str:
-    """The file name of one frame: the template's frame field filled in.
-
-    Examples
-    --------
-    >>> frame_name("orbit_{frame}.png", 7), frame_name("f{frame:03d}.png", 7)
-    ('orbit_0007.png', 'f007.png')
-    >>> frame_name("f%d.png", 7), frame_name("f%05d.png", 7)
-    ('f7.png', 'f00007.png')
-    """
-
-    def fill(match: re.Match) -> str:
-        if match.group(0).startswith("{"):
-            spec = match["spec"]
-            return format(frame, "04d" if spec is None else spec)
-        return format(frame, f"{match['width']}d")
-
-    return _FIELD.sub(fill, template)
-
-
-# --------------------------------------------------------------------------------------
 # Rendering frames
-
-
-@dataclass
-class Frame:
-    """One rendered frame.
-
-    Attributes
-    ----------
-    index : int
-        Its number, from 0.
-    time : float
-        Its value of ``t``.
-    image : (H, W, 3) float64
-        Linear colour, not clipped (as :func:`raytracer.render` returns).
-    stats : Stats
-        Rays and pass times of its tiles.
-    plan : Plan
-        The passes it ran.
-    seconds : float
-        Wall time from reading its scene to its last tile.
-    workers : tuple of str
-        The Dask workers that rendered its tiles (empty for a render here).
-    """
-
-    index: int
-    time: float
-    image: NDArray
-    stats: Stats
-    plan: Plan
-    seconds: float
-    workers: tuple[str, ...] = ()
 
 
 # How a scene file is read at a time: load_scene's signature, so that the command line
@@ -401,12 +336,12 @@ def check_expressions(path: Path, times: Sequence[float], *, load: Loader | None
 
 def _progress_bar(total: int, progress: bool | None):
     """A tqdm bar over frames on stderr (after a second), or one that shows nothing."""
-    from raytracer.jobs.render import _NoBar
+    from raytracer.jobs.render import NoBar
 
     if progress is None:
         progress = sys.stderr.isatty()
     if not progress:
-        return _NoBar()
+        return NoBar()
     from tqdm.auto import tqdm
 
     return tqdm(total=total, unit="frame", desc="frames", delay=1.0, file=sys.stderr, leave=False)

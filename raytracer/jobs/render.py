@@ -57,6 +57,37 @@ class RenderResult:
     seconds: float
 
 
+@dataclass
+class Frame:
+    """One rendered frame.
+
+    Attributes
+    ----------
+    index : int
+        Its number, from 0.
+    time : float
+        Its value of ``t``.
+    image : (H, W, 3) float64
+        Linear colour, not clipped (as :func:`raytracer.render` returns).
+    stats : Stats
+        Rays and pass times of its tiles.
+    plan : Plan
+        The passes it ran.
+    seconds : float
+        Wall time from reading its scene to its last tile.
+    workers : tuple of str
+        The Dask workers that rendered its tiles (empty for a render here).
+    """
+
+    index: int
+    time: float
+    image: NDArray
+    stats: Stats
+    plan: Plan
+    seconds: float
+    workers: tuple[str, ...] = ()
+
+
 def render(
     scene: Scene | World | str | Path,
     settings: RenderSettings | None = None,
@@ -160,7 +191,7 @@ def prepare_job(
     """What every tile of a render needs: the world in the settings' precision, its plan, its BVH.
 
     :func:`render_full` renders the job's tiles here or in a process pool;
-    :mod:`raytracer.cluster` ships the same job to Dask workers, so both render
+    :mod:`raytracer.jobs.cluster` ships the same job to Dask workers, so both render
     the same tiles (:func:`tile_grid`) with the same inputs.
 
     Parameters
@@ -276,7 +307,7 @@ def render_job_tile(job: _Job, tile: Tile) -> tuple[Tile, dict[str, NDArray], St
     """Render one tile of a job: the tile, its images (box-filtered pixels) and its stats.
 
     The one function that renders a tile, in this process, in a pool worker and
-    on a Dask worker (:mod:`raytracer.cluster`).
+    on a Dask worker (:mod:`raytracer.jobs.cluster`).
     """
     stats = Stats()
     images = render_tile(
@@ -320,7 +351,7 @@ def _progress_bar(total: int, progress: bool | None):
     if progress is None:
         progress = sys.stderr.isatty()
     if not progress:
-        return _NoBar()
+        return NoBar()
     from tqdm.auto import tqdm  # imported only when shown: it is slow to import
 
     return tqdm(
@@ -333,8 +364,8 @@ def _progress_bar(total: int, progress: bool | None):
     )
 
 
-class _NoBar:
-    """What :func:`_progress_bar` returns when there is no bar to show."""
+class NoBar:
+    """A progress bar that shows nothing: what a render without a bar updates."""
 
     def update(self, n: int = 1) -> None:
         """Do nothing."""

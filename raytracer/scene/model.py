@@ -1,9 +1,9 @@
 """The scene model: what a ``.scd`` file says, as plain immutable data.
 
 The parser (:mod:`raytracer.scene.parser`) produces a :class:`Scene`; the
-flattener (:mod:`raytracer.world`) turns it into arrays. Nothing numeric happens
+flattener (:mod:`raytracer.world.model`) turns it into arrays. Nothing numeric happens
 here beyond holding the numbers the file gave: transforms stay as lists of
-``(kind, values)`` until :mod:`raytracer.transforms` builds their matrices, and
+``(kind, values)`` until :mod:`raytracer.scene.transforms` builds their matrices, and
 every definition keeps the :class:`~raytracer.core.errors.Location` it came from so
 that later errors (a singular transform, say) can still name file, line and column.
 

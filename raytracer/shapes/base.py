@@ -8,7 +8,7 @@ A primitive kind lives at two levels, and implements one protocol at each:
   float32 check) and how to cast itself to another precision; and it hands out
   its primitives as :class:`Shape` objects, ready for rays.
 * :class:`Shape`: a set of primitives in the form the ray queries use. The
-  aggregate (:mod:`raytracer.aggregate`) and its accelerators call only these
+  aggregate (:mod:`raytracer.accel.aggregate`) and its accelerators call only these
   methods, so they treat spheres, ellipsoids, triangles and any kind registered
   later alike.
 
@@ -73,7 +73,7 @@ class Shape(Protocol):
     exact_spheres : bool
         Whether :meth:`bounding_spheres` are the primitives themselves (round
         spheres): shadow queries may then cull huge ones by their tangent planes
-        (:mod:`raytracer.cull`).
+        (:mod:`raytracer.accel.cull`).
     convex : bool or (P,) bool
         Whether each primitive is convex (every line meets its surface at most
         twice, or along a segment of a face): a shadow ray leaving it outwards
@@ -165,7 +165,7 @@ class ShapeSet(Protocol):
 class TextureMapped(Protocol):
     """What a :class:`ShapeSet` may add: texture coordinates at points on its primitives.
 
-    Optional: :mod:`raytracer.textures` asks a kind's set for this method where a
+    Optional: :mod:`raytracer.world.textures` asks a kind's set for this method where a
     textured material is hit, and a set without it gets the documented fallback,
     the texture's mean colour (docs/textures.md). It lives on the set, not on
     :class:`Shape`, because the set keeps each primitive's object frame (round

@@ -440,7 +440,7 @@ def measure_task(world: World, setting: Setting, size, repeat: int):
     Returns the :class:`Measurement` (its ``worker`` the worker's address) and the
     warnings raised meanwhile, as ``(category, text)`` pairs.
     """
-    from raytracer.jobs.cluster import _worker_address
+    from raytracer.jobs.cluster import worker_address
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -450,7 +450,7 @@ def measure_task(world: World, setting: Setting, size, repeat: int):
             measure(world, setting, size=(2, 2), repeat=1, workers=1)
             _warm.append(True)
         m = measure(world, setting, size=size, repeat=repeat, workers=1)
-    m.worker = _worker_address()
+    m.worker = worker_address()
     return m, [(w.category, str(w.message)) for w in caught]
 
 

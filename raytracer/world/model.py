@@ -146,7 +146,7 @@ class World:
     source : str
         The scene file, for messages.
     textures : TextureTable or None
-        The images of textured materials (:mod:`raytracer.textures`); None when
+        The images of textured materials (:mod:`raytracer.world.textures`); None when
         no material has one.
     """
 
@@ -287,7 +287,7 @@ def flatten(
         sphere, mesh or camera, a directional light without a direction, a scene
         that expands to more than ``max_primitives`` objects, a mesh or texture
         file that cannot be read, or geometry beyond the supported range
-        (:mod:`raytracer.limits`: world coordinates up to 1e50, spheres and the
+        (:mod:`raytracer.core.limits`: world coordinates up to 1e50, spheres and the
         camera's viewport at least 1e-50 across).
     """
     defs = scene.definitions

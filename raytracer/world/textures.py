@@ -34,7 +34,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +43,18 @@ from raytracer.core.errors import Location, SceneError
 
 if TYPE_CHECKING:
     from raytracer.core.hits import SurfaceHits
-    from raytracer.world.model import World
+    from raytracer.shapes.base import ShapeSet
+
+
+class PrimitiveKinds(Protocol):
+    """What texture look-ups read of a world (:class:`raytracer.world.model.World`)."""
+
+    shapes: tuple[ShapeSet, ...]
+
+    def first_ids(self) -> list[int]:
+        """The global id of each kind's first primitive."""
+        ...
+
 
 __all__ = ["MAX_TEXTURE_PIXELS", "TextureTable", "bilinear", "load_image", "table"]
 
@@ -209,12 +220,12 @@ class TextureTable:
             self._means[k] = self.images[k].reshape(-1, 3).mean(axis=0)
         return self._means[k]
 
-    def colors(self, world: World, at: SurfaceHits, color: NDArray) -> NDArray:
+    def colors(self, world: PrimitiveKinds, at: SurfaceHits, color: NDArray) -> NDArray:
         """The object colour C of each hit: ``color`` with textured hits' replaced.
 
         Parameters
         ----------
-        world : World
+        world : PrimitiveKinds
             The world the hits are in (its kinds map points to texture coordinates).
         at : SurfaceHits
         color : (3, N) float
@@ -245,7 +256,7 @@ class TextureTable:
         return out
 
 
-def texcoords(world: World, prim: NDArray, points: NDArray) -> NDArray:
+def texcoords(world: PrimitiveKinds, prim: NDArray, points: NDArray) -> NDArray:
     """Texture coordinates of hits by global primitive id, ``(2, N)``; NaN where unmapped.
 
     Each kind's set answers for its own primitives when it implements
