@@ -43,7 +43,7 @@ Simplifications, on purpose:
   M(origin) whose colour at p is scaled by ``cos(theta)^x`` (``x`` the angularfalloff),
   cos theta the cosine between the unit axis M(0,0,-1)/|M(0,0,-1)| and (p - light)/dist,
   where it is positive, and 0 elsewhere; they shadow as point lights do. The primitives of
-  section 9 are covered by their own modules (``reference_<kind>.py``, when present); a
+  section 9 are covered by their own modules (``tests/shapes/<kind>/reference.py``); a
   plug-in kind can register its own, see :data:`SURFACES`.
 * A mesh written in the scene file (a student's ``(TRI ...)``, a ``Mesh`` with
   ``corners``) is placed like an OBJ's triangles, from its corners.
@@ -62,7 +62,6 @@ Simplifications, on purpose:
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import math
 from dataclasses import dataclass
 
@@ -325,11 +324,10 @@ def _object_colour(surface, p: np.ndarray, index: int) -> np.ndarray:
 SURFACES: dict = {}
 
 # The kinds of SPEC.md section 9, each re-derived in a module of its own
-# (tests/reference_<kind>.py) that maps its definition type to its place function.
+# (tests/shapes/<kind>/reference.py) that maps its definition type to its place function.
 KIND_MODULES = ("cylinder", "cone", "lens", "quadric", "torus", "superquadric")
 for _kind in KIND_MODULES:
-    if importlib.util.find_spec(f"reference_{_kind}") is not None:
-        SURFACES.update(importlib.import_module(f"reference_{_kind}").SURFACES)
+    SURFACES.update(importlib.import_module(f"tests.shapes.{_kind}.reference").SURFACES)
 
 
 @dataclass

@@ -209,3 +209,103 @@ def test_no_private_names_cross_modules():
 )
 def test_find_cycles_cases(graph, expected):
     assert find_cycles(graph) == expected
+
+
+# --------------------------------------------------------------------------------------
+# Tests mirror the packages
+
+TESTS = PACKAGE.parent / "tests"
+
+# Runtime modules without a test module of their own, each with where it is tested.
+TESTED_ELSEWHERE = {
+    "raytracer.cli.frames": "tests/jobs/test_frames.py runs --frames through the command line",
+    "raytracer.core.startup": "tests/core/test_interrupts.py interrupts python -m raytracer"
+    " while it starts",
+    "raytracer.scene.commands": "read through parse_scene in tests/scene/test_parser.py",
+    "raytracer.scene.materials": "read through parse_scene in tests/scene/test_parser.py",
+    "raytracer.shapes.axial_kernel": "the cylinder's and the cone's kernel, in"
+    " tests/shapes/cylinder/ and tests/shapes/cone/",
+    "raytracer.shapes.common": "the kernels' shared helpers, through every kind's tests",
+    "raytracer.study.": "the study's stages, through python -m raytracer.study and"
+    " run_study in tests/study/test_study.py",
+}
+
+
+def imported_by_tests() -> set[str]:
+    """The package's modules that some test module imports directly."""
+    known = set(modules())
+    found = set()
+    for path in TESTS.rglob("test_*.py"):
+        found |= {target for target, _, _ in imports_of_file(path, known)}
+    return found
+
+
+def imports_of_file(path: Path, known: set[str]) -> list[tuple[str, str | None, int]]:
+    """:func:`imports` for a file outside the package (absolute imports only)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found += [(a.name, None, node.lineno) for a in node.names if a.name in known]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module in known:
+            for alias in node.names:
+                child = f"{node.module}.{alias.name}"
+                found.append(
+                    (child, None, node.lineno)
+                    if child in known
+                    else (node.module, alias.name, node.lineno)
+                )
+    return found
+
+
+def has_own_tests(name: str, tested: set[str]) -> bool:
+    """A test module named after it in its package's test folder, a folder named after its
+    kind (``shapes/torus_kernel.py``: ``tests/shapes/torus/``), or a test that imports it."""
+    parts = name.split(".")
+    if len(parts) < 3:
+        return True  # a package's __init__
+    folder, stem = TESTS.joinpath(*parts[1:-1]), parts[-1]
+    kind = stem.removesuffix("_kernel").removesuffix("_set")
+    return (
+        any(folder.rglob(f"test_{stem}.py"))
+        or (folder / kind).is_dir()
+        or (folder / kind.removesuffix("s")).is_dir()
+        or name in tested
+    )
+
+
+def test_every_runtime_module_has_tests():
+    tested = imported_by_tests()
+    names = [n for n in modules() if not n.endswith("__main__")]
+
+    def elsewhere(name: str) -> bool:
+        return any(name == k or (k.endswith(".") and name.startswith(k)) for k in TESTED_ELSEWHERE)
+
+    missing = [n for n in names if not has_own_tests(n, tested) and not elsewhere(n)]
+    assert not missing, "runtime modules without tests: " + ", ".join(missing)
+    stale = [
+        k
+        for k in TESTED_ELSEWHERE
+        if all(
+            has_own_tests(n, tested)
+            for n in names
+            if n == k or (k.endswith(".") and n.startswith(k))
+        )
+    ]
+    assert not stale, (
+        f"these now have tests of their own: remove them from TESTED_ELSEWHERE: {stale}"
+    )
+
+
+def test_no_test_module_imports_another():
+    crossing = []
+    for path in TESTS.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            if any(n.rpartition(".")[2].startswith("test_") for n in names):
+                crossing.append(f"{path.relative_to(TESTS.parent)}:{node.lineno}")
+    assert not crossing, "test modules importing test modules: " + ", ".join(crossing)

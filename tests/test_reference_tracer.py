@@ -13,7 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from reference_tracer import (
+
+from raytracer.scene import parse_scene
+from raytracer.scene.model import Light, Transform
+from tests.reference_tracer import (
     AREA_SIDE,
     _refracted,
     area_light_points,
@@ -21,9 +24,6 @@ from reference_tracer import (
     render_reference,
     trace_reference,
 )
-
-from raytracer.scene import parse_scene
-from raytracer.scene.model import Light, Transform
 
 CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
 C = np.array([0.2, 0.5, 0.8])

@@ -8,13 +8,13 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from reference_tracer import render_reference
 
 import raytracer
 from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene
 from raytracer.scene.mtl import DEFAULT_MATERIAL, MtlMaterial, parse_mtl, to_material
 from raytracer.world.model import flatten
+from tests.reference_tracer import render_reference
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
 MZINGER = SHARED / "cs148" / "students" / "mzinger+RayTracer"
