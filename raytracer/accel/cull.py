@@ -14,7 +14,7 @@ room's surfaces, is tested against almost none.
 
 The bound is conservative by a margin far wider than the sphere test's rounding
 error, so a wall it rules out is one the test would have missed anyway: the
-image stays the same as testing every wall (``tests/test_cull.py``).
+image stays the same as testing every wall (``tests/accel/test_cull.py``).
 """
 
 from __future__ import annotations

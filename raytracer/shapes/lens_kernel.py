@@ -38,7 +38,7 @@ the terms of ``O x``, one more rounding for the offset centre), converted to a
 world distance along the normal, and doubles the sum. Distances: t is within
 ``64 u X / (|d'| cos)`` of the exact crossing, ``X = |O| |o| + |O_3| + t |d'| + 1``
 the size of the object-space coordinates added up and cos the angle's cosine
-at the face (tests/test_robustness_lens.py; about ``2 u X / (|d'| cos)``
+at the face (tests/shapes/lens/test_robustness.py; about ``2 u X / (|d'| cos)``
 measured), except for rays within that of grazing a face or of the rim, where
 either answer is right.
 

@@ -54,7 +54,7 @@ farthest from the origin and X the size of the object-space coordinates added
 up (``|O| |o| + |O_3| + t |O| |d|``); so t is within ``2 . 128 u E / |f'(t)|`` of
 the exact root (``f'`` the slope of Q along the ray there), except within that
 of a double root, of the box's faces or of ``t_min``, where either answer is
-right (tests/test_robustness_quadric.py measures about 1% of the bound).
+right (tests/shapes/quadric/test_robustness.py measures about 1% of the bound).
 For a hit, :func:`surface` re-projects the object-space point onto the surface by
 one Newton step along the gradient, and bounds its distance from the surface
 along the normal, in world units, by

@@ -31,7 +31,7 @@ torus's centre) gets the depressed form directly, without that step's rounding.
 
 Accuracy: the roots are backward stable up to the conditioning of the
 factorisation: a simple root of a quartic whose coefficients are O(1) comes out
-to within a few hundred ulps (measured, ``tests/shapes/test_quartic.py``); a
+to within a few hundred ulps (measured, ``tests/shapes/torus/test_quartic.py``); a
 double root (a ray tangent to a surface) is only determined to about
 ``sqrt(eps)``, and a pair of nearly equal real roots may come out as a complex
 pair (NaN). Callers that need full accuracy polish the roots by Newton's method

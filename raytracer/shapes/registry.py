@@ -15,7 +15,7 @@ section 9, which register themselves when their module is first imported, see
 ids are offsets into that tuple. Nothing else in the
 renderer needs to know a kind exists: a plugin kind defined outside
 ``raytracer/`` renders, casts shadows and is accelerated like the built-in ones
-(``tests/test_plugin_shape.py`` shows one).
+(``tests/shapes/test_plugin_shape.py`` shows one).
 """
 
 from __future__ import annotations

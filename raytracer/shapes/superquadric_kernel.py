@@ -76,7 +76,7 @@ root of the exact ``lG``, and no root of the computed ``lG`` comes before it, ex
 within ``2^-LEVELS`` of a piece where every certificate failed down to the leaves (a
 ray tangent to the surface there); the point ``o' + t d'`` then has
 ``|lG| <= 2 ERROR_LOG_GAUGE u + 2 TOLERANCE_ULPS eps |d lG/dt| (|o'| / |d'| + |t|)``
-(``tests/test_robustness_superquadric.py`` checks it with mpmath). A root counts only
+(``tests/shapes/superquadric/test_robustness.py`` checks it with mpmath). A root counts only
 if ``t_min < t - error`` and ``t + error < t_max``: one within its error of an end of
 the range may lie on either side (a shadow ray cast from a light towards a point ends
 within rounding of the point's own surface). ``MAX_STEPS`` bounds the search in any

@@ -53,7 +53,7 @@ lost and phantom torus hits, and Mitsuba 3 intersects in double on its CPU
 variants for the same reason); distances are returned in the rays' dtype.
 
 Error bound (object units, outer radius 1; ``u = 2^-53``; measured against mpmath in
-``tests/test_robustness_torus.py``, 0 failures in ~10^4 rays of every kind):
+``tests/shapes/torus/test_robustness.py``, 0 failures in ~10^4 rays of every kind):
 
 * a reported hit point ``o' + t d'`` lies within ``16 u (1 + |o'|)`` of the surface;
 * ``t`` is within ``1e-12 (1 + |o'| + |t d'|) + 1e-14 / s`` of the nearest exact root,
@@ -86,7 +86,7 @@ from raytracer.shapes.quartic import depressed_quartic_roots
 
 # Newton steps after the closed form: its simple roots are good to ~1e-11 (object
 # units), so one step (quadratic convergence) reaches rounding level; a second
-# gains nothing measurable (tests/test_robustness_torus.py) and costs a fifth more.
+# gains nothing measurable (tests/shapes/torus/test_robustness.py) and costs a fifth more.
 NEWTON_STEPS = 1
 # Slack of the bounding-sphere and slab culls, in object units: they only save
 # work, so they may keep a little more than the torus.

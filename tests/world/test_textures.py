@@ -2,7 +2,7 @@
 
 Renders are compared with the scalar reference tracer (:mod:`reference_tracer`), whose
 texture lookup is its own: to rounding (1e-9) without bounces, 1e-6 with them, as in
-tests/test_meshes_reference.py. Small images written here: a 4 x 4 checker with a marked
+tests/shapes/mesh/test_meshes_reference.py. Small images written here: a 4 x 4 checker with a marked
 corner, and maps that say where on a sphere north and the meridian are.
 """
 

@@ -7,10 +7,10 @@
   nappes of the double cone: only the lower one is the solid), lines parallel to a
   side; an open cone seen from inside; ``intersect_all`` against ``intersect_pairs``;
   float32;
-* renders against the reference tracer (``tests/reference_cone.py``), many cones in the
+* renders against the reference tracer (``tests/shapes/cone/reference.py``), many cones in the
   BVH.
 
-The numerical properties are in ``tests/test_robustness_cylinder.py``.
+The numerical properties are in ``tests/shapes/cylinder/test_robustness.py``.
 """
 
 from __future__ import annotations

@@ -5,12 +5,12 @@
   (ids, the split into closed and open shapes, bounds that hold the surface);
 * the kernel on analytic cases: sides, caps, a ray down the axis, an open cylinder seen
   from inside; ``intersect_all`` against ``intersect_pairs``; float32;
-* renders against the reference tracer (``tests/reference_cylinder.py``) with cylinders
+* renders against the reference tracer (``tests/shapes/cylinder/reference.py``) with cylinders
   stretched, sheared, mirrored, open and made of glass, and many of them in the BVH;
 * the student's glass beakers (``Aakash1312+RayTracer/data/cylinder.scd``).
 
 The numerical properties (error bands, nearest roots, spawned rays, hard cases) are in
-``tests/test_robustness_cylinder.py``, for cylinders and cones alike.
+``tests/shapes/cylinder/test_robustness.py``, for cylinders and cones alike.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from tests.helpers import (
 STUDENT = "cs148/students/Aakash1312+RayTracer/data/cylinder.scd"
 
 # --------------------------------------------------------------------------------------
-# Helpers (tests/shapes/test_cone.py uses them too)
+# Helpers (tests/shapes/cone/test_cone.py uses them too)
 
 
 # --------------------------------------------------------------------------------------

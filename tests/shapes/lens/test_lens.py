@@ -7,13 +7,13 @@
 * bounds hold every point of both faces, and touch them;
 * ``intersect_all`` and ``intersect_pairs`` give identical distances; float32 is finite
   and close to float64;
-* renders agree with the reference tracer (``tests/reference_lens.py``), lenses
+* renders agree with the reference tracer (``tests/shapes/lens/reference.py``), lenses
   transformed non-uniformly, mirrored and made of glass, at depth 3; twenty-five of
   them in the BVH render exactly as brute force does;
 * the student's scene reads and renders (when the course files are there).
 
 The numerical properties (error bounds, spawned rays, the rim, scale) are in
-``tests/test_robustness_lens.py``.
+``tests/shapes/lens/test_robustness.py``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 What the world asks of the set (its ``extent`` and ``smallest_feature``, for the float32
 check; ``astype``) and the shape it hands to the aggregate (``shapes(first_id)``: one
 :class:`~raytracer.shapes.triangles.TriangleShapes` holding ids ``first_id ..
-first_id + count - 1``). The triangle kernel is tested in ``tests/shapes/test_triangles.py``.
+first_id + count - 1``). The triangle kernel is tested in ``tests/shapes/mesh/test_triangles.py``.
 """
 
 from __future__ import annotations

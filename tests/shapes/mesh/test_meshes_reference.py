@@ -37,7 +37,7 @@ def compare(scene, size, spp, depth) -> np.ndarray:
     """Render with both tracers, check the agreement; return per-pixel max abs differences.
 
     Materials render opaque here (dunkit's rings have mt 0.4): these bars are for the
-    mesh intersection itself; glass meshes are compared in tests/test_refraction.py.
+    mesh intersection itself; glass meshes are compared in tests/integrator/test_refraction.py.
     """
     image = raytracer.render(scene, size=size, spp=spp, depth=depth, transmission=False)
     reference = render_reference(scene, size=size, spp=spp, depth=depth, transmission=False)

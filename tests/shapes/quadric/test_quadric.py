@@ -8,11 +8,11 @@
   counts where the near one is outside the box), tangent rays;
 * bounds hold every point of the clipped surface; ``intersect_all`` and
   ``intersect_pairs`` are identical; float32 is finite and close;
-* renders agree with the reference tracer (``tests/reference_quadric.py``), quadrics
+* renders agree with the reference tracer (``tests/shapes/quadric/reference.py``), quadrics
   transformed non-uniformly, mirrored, made of glass, at depth 3; twenty-four of them in
   the BVH render exactly as brute force does; the aggregate learns which are convex.
 
-The numerical properties are in ``tests/test_robustness_quadric.py``.
+The numerical properties are in ``tests/shapes/quadric/test_robustness.py``.
 """
 
 from __future__ import annotations

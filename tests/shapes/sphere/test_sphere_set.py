@@ -6,7 +6,7 @@
 * :func:`round_spheres` tells a rotation times a uniform scale (mirror images included)
   from every other linear map (non-uniform scales, shears), and returns the radius.
 
-The kernels themselves are tested in ``tests/test_robustness_spheres.py``.
+The kernels themselves are tested in ``tests/shapes/sphere/test_robustness.py``.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ The kernel (:mod:`raytracer.shapes.superquadric_kernel`) promises, in its module
   |d lG/dt| (|o'| / |d'| + |t|)`` in exact arithmetic on the float inputs (checked with
   mpmath);
 * the root is the first one: compared with the reference's dense scan
-  (``tests/reference_superquadric.py``), and where the two disagree, mpmath decides:
+  (``tests/shapes/superquadric/reference.py``), and where the two disagree, mpmath decides:
   the earlier of the two must be on the surface (a crossing the scan stepped over, or
   a touch) if the kernel reported it, and a mere touch (a grazing ray, never more than
   1e-9 inside) if the kernel passed it by;

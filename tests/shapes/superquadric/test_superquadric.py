@@ -5,12 +5,12 @@
 * the set and its shape: primitive counts and ids, which are convex, dtype casts, tight
   and conservative bounds (the support function of the solid under the map), the two
   intersection forms agreeing, analytic hits, float32, the hit surface;
-* renders against the reference tracer (``tests/reference_superquadric.py``, a dense
+* renders against the reference tracer (``tests/shapes/superquadric/reference.py``, a dense
   scan of SPEC.md's implicit function) with superquadrics transformed non-uniformly,
   mirrored, behind and made of glass, and many of them in a BVH against brute force.
 
 The kernel's numerics (its error bound, the first root, spawned rays, the hard cases)
-are tested in ``tests/test_robustness_superquadric.py``.
+are tested in ``tests/shapes/superquadric/test_robustness.py``.
 """
 
 from __future__ import annotations

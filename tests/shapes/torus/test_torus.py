@@ -7,13 +7,13 @@
 * ``intersect_all`` gives the very same distances as ``intersect_pairs``;
 * float32 worlds: finite, and within float32 rounding of float64;
 * the hit surface: points on the torus, unit outward normals (the gradient's direction);
-* renders against the reference tracer (``tests/reference_torus.py``): transformed
+* renders against the reference tracer (``tests/shapes/torus/reference.py``): transformed
   non-uniformly, mirrored, behind and made of glass, at depth 3; a spindle torus; the
   inner side of a torus shadowed by the torus itself; many tori in the BVH render the
   same as brute force.
 
 The numerical hard cases (grazing rays, the axis, far and thin tori, spawned rays,
-scale invariance) are in ``tests/test_robustness_torus.py``.
+scale invariance) are in ``tests/shapes/torus/test_robustness.py``.
 """
 
 from __future__ import annotations
