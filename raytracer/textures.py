@@ -6,11 +6,14 @@ takes its object colour C (docs/contract.md section 3) from an image instead of
 Lambertian terms, and the specular colour's ``msm`` share) the image's colour at
 the hit is used.
 
-* Images are read with imageio (PNG, JPEG, BMP and what else it reads), once
+* Images are read with Pillow (PNG, JPEG, BMP and what else it reads), once
   per file however many materials name it, as float64 in [0, 1]: 8-bit values
-  over 255 (16-bit over 65535), taken as linear colour as the output is
+  over 255 (16-bit grey over 65535), taken as linear colour as the output is
   (docs/contract.md section 4: no sRGB decoding either way). Grey images give
-  grey colours; an alpha channel is dropped.
+  grey colours; palettes, CMYK and YCbCr go through Pillow's conversion to RGB;
+  an alpha channel is dropped; an animation gives its first frame, the only one
+  decoded. The size in each file's header is checked against one budget of
+  texels for the whole scene (:class:`TextureBudget`) before it is decoded.
 * Texture coordinates ``(u, v)`` come from the kind of primitive hit
   (:class:`~raytracer.shapes.base.TextureMapped`): a mesh interpolates its OBJ's
   ``vt`` coordinates with the hit's barycentrics, a sphere maps longitude and
@@ -45,91 +48,152 @@ if TYPE_CHECKING:
     from raytracer.hits import SurfaceHits
     from raytracer.world import World
 
-__all__ = ["MAX_TEXTURE_PIXELS", "TextureTable", "bilinear", "load_image", "table"]
+__all__ = ["MAX_TEXTURE_PIXELS", "TextureBudget", "TextureTable", "bilinear", "load_image", "table"]
 
-# The most pixels a texture may have: as float64 RGB, 24 bytes each, 1.5 GB. The
-# largest maps students used have 8.5 million.
-MAX_TEXTURE_PIXELS = 64 * 2**20
+# The most texels the textures of one scene may hold together: as float64 RGB, 24
+# bytes each, 768 MiB (decoding one takes about 11 bytes a texel more for a moment).
+# The largest maps students used have 8.5 million; four of those fit.
+MAX_TEXTURE_PIXELS = 32 * 2**20
+
+# How each Pillow mode becomes RGB (docs/textures.md, "Reading images"): "convert"
+# through Pillow's own conversion (palettes looked up, CMYK and YCbCr turned into
+# RGB, grey tripled, alpha dropped); "scale" as numbers divided by the largest value
+# of their type; "clip" as floats clipped to [0, 1]. Any other mode is refused.
+_MODES = {
+    **dict.fromkeys(
+        ("1", "L", "LA", "La", "P", "PA", "RGB", "RGBA", "RGBa", "RGBX", "CMYK", "YCbCr"),
+        "convert",
+    ),
+    **dict.fromkeys(("I;16", "I;16L", "I;16B", "I;16N"), "scale"),
+    "F": "clip",
+}
 
 
-def load_image(path: str | Path, *, where: Location | None = None) -> NDArray:
+@dataclass
+class TextureBudget:
+    """The texels the textures of one scene may still take (:data:`MAX_TEXTURE_PIXELS`).
+
+    Attributes
+    ----------
+    left : int
+        Texels not yet taken.
+    files : int
+        Textures read so far.
+    """
+
+    left: int = field(default_factory=lambda: MAX_TEXTURE_PIXELS)
+    files: int = 0
+
+
+def load_image(
+    path: str | Path, *, where: Location | None = None, budget: TextureBudget | None = None
+) -> NDArray:
     """Read an image file as linear colour.
 
     Parameters
     ----------
     path : str or Path
-        A PNG, JPEG, BMP or other file imageio reads.
+        A PNG, JPEG, BMP or other file Pillow reads.
     where : Location or None
         Where the file is named (the ``(texture ...)`` sub-command, or an MTL
         ``map_Kd`` line): a file that is missing or cannot be decoded is
         reported there.
+    budget : TextureBudget or None
+        The texels the scene's textures may still take; this image's are taken
+        from it (None: a budget of its own, :data:`MAX_TEXTURE_PIXELS`).
 
     Returns
     -------
     (H, W, 3) float64
-        Values in [0, 1], row 0 at the top; C-contiguous.
+        Values in [0, 1], row 0 at the top; C-contiguous. The first frame of an
+        animation (GIF, APNG).
 
     Raises
     ------
     SceneError
-        The file is missing, unreadable, not an image, or holds no pixels.
+        The file is missing, unreadable, not an image, holds no pixels, holds more
+        texels than the budget has left (told from its header, before it is
+        decoded), or its pixels are of a kind not read (32-bit integers, ...).
     """
-    import imageio.v3 as iio  # texture work is optional: import late
+    import io
+    import warnings
+
+    from PIL import Image
 
     from raytracer.files import read_regular
     from raytracer.limits import MAX_INCLUDE_BYTES
 
-    # Read as bytes (a regular file of bounded size), then decoded from memory:
-    # imageio's plugins leave files open when they fail to decode one.
+    budget = TextureBudget() if budget is None else budget
+    # Read as bytes (a regular file of bounded size), then decoded from memory.
     raw = read_regular(path, limit=MAX_INCLUDE_BYTES, what="texture file", where=where)
     try:
-        # The header first: a small file may hold a huge image (a decompression bomb).
-        pixels = _pixels(iio.improps(raw).shape)
-        if pixels > MAX_TEXTURE_PIXELS:
+        with warnings.catch_warnings():
+            # Pillow's own guard warns from 89 million pixels; the budget below is lower.
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(io.BytesIO(raw))  # the header only: nothing decoded yet
+        width, height = image.size
+        _check_budget(path, width * height, budget, where)
+        kind = _MODES.get(image.mode)
+        if kind is None:
             raise SceneError(
-                f"texture file '{path}' is too large: {pixels:,} pixels, and the limit is"
-                f" {MAX_TEXTURE_PIXELS:,}",
+                f"texture file '{path}' has pixels of a kind not read (Pillow mode "
+                f"{image.mode!r}); save it as 8-bit RGB, or 8- or 16-bit grey",
                 where,
             )
-        data = np.asarray(iio.imread(raw))
+        # Only the first frame of an animation is decoded (the one open now).
+        if kind == "convert":
+            image = image.convert("RGB")
+        data = np.asarray(image)
+        del image
     except SceneError:
         raise
-    except Exception as error:  # imageio raises many kinds for undecodable files
+    except Image.DecompressionBombError:
+        raise SceneError(
+            f"texture file '{path}' is too large: its header declares more than "
+            f"{2 * Image.MAX_IMAGE_PIXELS:,} pixels, and the limit is {budget.left:,}"
+            " (docs/security.md); scale it down",
+            where,
+        ) from None
+    except Exception as error:  # Pillow raises many kinds for undecodable files
         lines = str(error).splitlines()
         reason = getattr(error, "strerror", None) or (lines[0] if lines else type(error).__name__)
         raise SceneError(f"cannot read texture file '{path}': {reason}", where) from None
+    budget.left -= width * height
+    budget.files += 1
     return _as_rgb(data, path, where)
 
 
-def _pixels(shape: tuple[int, ...]) -> int:
-    """Pixels of one frame of an image of ``shape``: (H, W), (H, W, C) or (frames, H, W, C)."""
-    if len(shape) == 4:
-        shape = shape[1:3]
-    elif len(shape) == 3:
-        shape = shape[:2]
-    return int(np.prod(shape, dtype=np.int64))
+def _check_budget(path, pixels: int, budget: TextureBudget, where) -> None:
+    """Refuse an image whose texels the budget cannot take, before it is decoded."""
+    if pixels <= budget.left:
+        return
+    if budget.files == 0:
+        taken = ""
+    else:
+        taken = f" for the scene's textures together, {budget.left:,} left after {budget.files}"
+        taken += " other(s)" if budget.files > 1 else " other"
+    raise SceneError(
+        f"texture file '{path}' is too large: {pixels:,} pixels, and the limit is"
+        f" {MAX_TEXTURE_PIXELS if budget.files else budget.left:,}{taken} (docs/security.md);"
+        " scale it down",
+        where,
+    )
 
 
 def _as_rgb(data: NDArray, path, where) -> NDArray:
-    """An image array of any layout imageio returns, as ``(H, W, 3)`` float64 in [0, 1]."""
-    if data.ndim == 4:  # an animation (GIF): its first frame
-        data = data[0]
+    """An image array Pillow gives (``(H, W)`` or ``(H, W, 3)``) as ``(H, W, 3)`` float64."""
     if data.ndim == 2:
         data = data[:, :, None]
-    if data.ndim != 3 or data.shape[2] not in (1, 2, 3, 4) or 0 in data.shape:
+    if data.ndim != 3 or data.shape[2] not in (1, 3) or 0 in data.shape:
         raise SceneError(
             f"texture file '{path}' is not an image of pixels (array of shape {data.shape})",
             where,
         )
-    channels = data.shape[2]
-    # Grey (+ alpha) becomes three equal channels; alpha is dropped.
-    rgb = data[:, :, [0, 0, 0]] if channels < 3 else data[:, :, :3]
+    # Grey becomes three equal channels.
+    rgb = data[:, :, [0, 0, 0]] if data.shape[2] == 1 else data
     out = np.ascontiguousarray(rgb, dtype=np.float64)
     if rgb.dtype.kind == "u":
         out /= float(np.iinfo(rgb.dtype).max)  # 0 .. max is 0 .. 1 already
-    elif rgb.dtype.kind == "i":
-        out /= float(np.iinfo(rgb.dtype).max)
-        np.clip(out, 0.0, 1.0, out=out)
     elif rgb.dtype.kind != "b":
         np.nan_to_num(out, copy=False)
         np.clip(out, 0.0, 1.0, out=out)
@@ -281,6 +345,7 @@ def table(materials: Sequence) -> TextureTable | None:
     seen: dict[str, int] = {}
     images: list[NDArray] = []
     paths: list[Path] = []
+    budget = TextureBudget()  # one for the whole scene
     for i, material in enumerate(materials):
         path = getattr(material, "texture", None)
         if path is None:
@@ -288,7 +353,8 @@ def table(materials: Sequence) -> TextureTable | None:
         key = _file_key(Path(path))
         if key not in seen:
             seen[key] = len(images)
-            images.append(load_image(path, where=getattr(material, "texture_where", None)))
+            where = getattr(material, "texture_where", None)
+            images.append(load_image(path, where=where, budget=budget))
             paths.append(Path(path))
         of_material[i] = seen[key]
     if not images:

@@ -1,0 +1,190 @@
+"""Hostile input, round 3 (issue 25): resource bombs, command-line numbers, frames and outputs.
+
+As in test_hostile.py, the cases run the real command line in a subprocess and
+check the contract: one located line naming the cause (and the fix), the exit
+status, no traceback and no NumPy warning, nothing written, in bounded time. The
+bomb cases run under an address-space limit of 3 GB, so that a regression fails
+here with a MemoryError instead of taking the machine's memory. Every hostile
+file is made in the test's own folder.
+"""
+
+import io
+import resource
+import struct
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from test_hostile import SCENE, assert_clean, assert_error, leftovers, write
+
+from raytracer import textures
+from raytracer.errors import Location, SceneError
+
+ADDRESS_SPACE = 3 * 2**30
+
+
+def _limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
+
+
+def run(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """``python -m raytracer ARGS`` in at most 3 GB of address space; fails the test if it hangs."""
+    return subprocess.run(
+        [sys.executable, "-m", "raytracer", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        preexec_fn=_limit_memory,
+    )
+
+
+def png(width: int, height: int, *, depth: int = 8, color: int = 2, rows: bytes | None = None):
+    """A PNG file whose header says ``width`` x ``height``; ``rows``: its filtered scanlines.
+
+    Without ``rows`` the data is a few zero bytes: a small file that declares a huge
+    image (a decompression bomb needs nothing more to be refused from its header).
+    """
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    rows = zlib.compress(b"\0" * 1000 if rows is None else rows)
+    header = struct.pack(">IIBBBBB", width, height, depth, color, 0, 0, 0)
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", header),
+            chunk(b"IDAT", rows),
+            chunk(b"IEND", b""),
+        ]
+    )
+
+
+def textured_scene(tmp_path: Path, texture: str, name: str = "s.scd") -> Path:
+    """The clean scene with its sphere's material textured by ``texture``."""
+    text = SCENE.format(more="").replace("(Material m ", f'(Material m (texture "{texture}") ')
+    return write(tmp_path / name, text)
+
+
+# --------------------------------------------------------------------------------------
+# 1. Image decompression bombs and the kinds of pixels a texture may have
+
+
+@pytest.mark.parametrize(
+    ("width", "height", "color"),
+    [(100_000, 100_000, 2), (2**31 - 1, 2**31 - 1, 6), (6000, 6000, 0), (40_000, 1000, 3)],
+)
+def test_a_png_declaring_a_huge_image_is_refused_from_its_header(tmp_path, width, height, color):
+    (tmp_path / "t.png").write_bytes(png(width, height, color=color))
+    scene = textured_scene(tmp_path, "t.png")
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet", timeout=60)
+    assert_error(
+        done, starts=f"{scene}:1:", has=f"texture file '{tmp_path / 't.png'}' is too large"
+    )
+    assert "scale it down" in done.stderr
+    assert not (tmp_path / "o.png").exists() and leftovers(tmp_path) == []
+
+
+def test_a_gif_declaring_a_huge_screen_is_refused(tmp_path):
+    frame = Image.new("P", (2, 2))
+    buffer = io.BytesIO()
+    frame.save(buffer, format="GIF")
+    data = bytearray(buffer.getvalue())
+    data[6:10] = struct.pack("<HH", 65535, 65535)  # the logical screen: 4.3 billion pixels
+    (tmp_path / "t.gif").write_bytes(bytes(data))
+    scene = textured_scene(tmp_path, "t.gif")
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet", timeout=60)
+    assert_error(done, starts=f"{scene}:1:", has="is too large")
+
+
+def test_the_scene_s_textures_share_one_budget(tmp_path, monkeypatch):
+    for name in ("a.png", "b.png"):
+        Image.new("RGB", (4, 4), (10, 20, 30)).save(tmp_path / name)
+    materials = [
+        type("M", (), {"texture": tmp_path / n, "texture_where": Location("s.scd", i + 1, 5)})()
+        for i, n in enumerate(("a.png", "b.png"))
+    ]
+    assert textures.table(materials) is not None  # 32 texels of the default budget
+    monkeypatch.setattr(textures, "MAX_TEXTURE_PIXELS", 20)
+    with pytest.raises(SceneError, match="16 pixels, and the limit is 20 for the scene's") as info:
+        textures.table(materials)
+    assert info.value.where == Location("s.scd", 2, 5)  # the second texture is the one refused
+
+
+def test_an_animated_texture_gives_its_first_frame_only(tmp_path):
+    frames = [Image.new("RGB", (2, 2), (255, 0, 0))] + [
+        Image.new("RGB", (2, 2), (0, 0, 255 - i % 2)) for i in range(3000)
+    ]
+    frames[0].save(tmp_path / "t.gif", save_all=True, append_images=frames[1:])
+    image = textures.load_image(tmp_path / "t.gif")
+    assert image.shape == (2, 2, 3) and image[0, 0].tolist() == [1.0, 0.0, 0.0]
+
+
+def test_a_grey_apng_reads_as_its_grey_first_frame(tmp_path):
+    first, second = Image.new("L", (5, 3), 77), Image.new("L", (5, 3), 200)
+    first.save(tmp_path / "t.png", save_all=True, append_images=[second])
+    image = textures.load_image(tmp_path / "t.png")
+    assert image.shape == (3, 5, 3)
+    np.testing.assert_array_equal(image, np.full((3, 5, 3), 77 / 255))
+
+
+def test_a_cmyk_jpeg_reads_in_its_colours_not_black(tmp_path):
+    Image.new("CMYK", (8, 8), (0, 255, 255, 0)).save(tmp_path / "t.jpg", quality=95)
+    image = textures.load_image(tmp_path / "t.jpg")
+    np.testing.assert_allclose(image.reshape(-1, 3).mean(axis=0), [1, 0, 0], atol=0.05)
+
+
+@pytest.mark.parametrize(
+    ("make", "expected"),
+    [
+        # A palette with a transparent entry: its colours, the alpha dropped.
+        (
+            lambda p: Image.new("P", (2, 1), 1).save(p, transparency=0),
+            None,
+        ),
+        # 16-bit colour: Pillow reads its top 8 bits.
+        (
+            lambda p: p.write_bytes(
+                png(1, 1, depth=16, color=2, rows=b"\0" + struct.pack(">HHH", 40000, 65535, 0))
+            ),
+            [156 / 255, 1.0, 0.0],
+        ),
+        # 16-bit grey with alpha: the grey, alpha dropped.
+        (
+            lambda p: p.write_bytes(
+                png(1, 1, depth=16, color=4, rows=b"\0" + struct.pack(">HH", 40000, 9))
+            ),
+            [156 / 255] * 3,
+        ),
+        (lambda p: Image.new("LA", (1, 1), (100, 3)).save(p), [100 / 255] * 3),
+    ],
+)
+def test_palettes_alpha_and_16_bit_colour_convert(tmp_path, make, expected):
+    make(tmp_path / "t.png")
+    image = textures.load_image(tmp_path / "t.png")
+    assert image.shape[2] == 3 and image.dtype == np.float64
+    if expected is not None:
+        np.testing.assert_allclose(image[0, 0], expected)
+
+
+def test_32_bit_integer_pixels_are_refused_with_the_reason(tmp_path):
+    Image.new("I", (2, 2), 70000).save(tmp_path / "t.tif")
+    scene = textured_scene(tmp_path, "t.tif")
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet")
+    assert_error(done, starts=f"{scene}:1:", has="pixels of a kind not read (Pillow mode 'I')")
+    assert "save it as 8-bit RGB" in done.stderr
+
+
+def test_a_textured_scene_renders_under_the_memory_limit(tmp_path):
+    Image.new("RGB", (64, 32), (200, 100, 50)).save(tmp_path / "t.png")
+    scene = textured_scene(tmp_path, "t.png")
+    done = run(scene, tmp_path / "o.png", "--size", "16x16", "--quiet")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert_clean(done.stderr)
