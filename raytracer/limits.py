@@ -61,6 +61,11 @@ MAX_INCLUDE_BYTES = 64 * 2**20
 # about 0.8 GB and half a minute to put in a BVH.
 DEFAULT_MAX_PRIMITIVES = 1_000_000
 
+# The most materials the MTL libraries of one scene may define together (Mtllib). Each
+# takes about 2 kB while the scene is read, so 200 MB at most; a 60 MiB library of
+# millions would take gigabytes. The students' largest library has a few hundred.
+MAX_MATERIALS = 100_000
+
 # What --safe allows (docs/security.md): the render settings a server may pass on
 # from a submission are capped too, and every render gets a time limit unless
 # --time-limit gives another.

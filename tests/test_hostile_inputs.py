@@ -188,3 +188,35 @@ def test_a_textured_scene_renders_under_the_memory_limit(tmp_path):
     done = run(scene, tmp_path / "o.png", "--size", "16x16", "--quiet")
     assert done.returncode == 0 and done.stderr == "", done.stderr
     assert_clean(done.stderr)
+
+
+# --------------------------------------------------------------------------------------
+# 2. Material bombs
+
+
+def test_a_library_of_too_many_materials_is_refused_at_the_first_one_too_many(tmp_path):
+    from raytracer.limits import MAX_MATERIALS
+
+    names = "".join(f"newmtl m{i}\n" for i in range(MAX_MATERIALS + 5))
+    write(tmp_path / "many.mtl", names)
+    scene = write(tmp_path / "s.scd", '(Mtllib "many.mtl")\n' + SCENE.format(more=""))
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet")
+    at = f"{tmp_path / 'many.mtl'}:{MAX_MATERIALS + 1}:1: too many materials"
+    assert_error(done, starts=at, has="merge materials or split the library")
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_the_material_limit_holds_for_the_libraries_together(tmp_path, monkeypatch):
+    from raytracer.scene import load_scene, mtl
+
+    monkeypatch.setattr(mtl, "MAX_MATERIALS", 5)
+    write(tmp_path / "a.mtl", "".join(f"newmtl a{i}\n" for i in range(3)))
+    write(tmp_path / "b.mtl", "".join(f"newmtl b{i}\n" for i in range(3)))
+    scene = write(
+        tmp_path / "s.scd", '(Mtllib "a.mtl")\n(Mtllib "b.mtl")\n' + SCENE.format(more="")
+    )
+    with pytest.raises(
+        SceneError, match="may define 5 in all, and this newmtl is one more"
+    ) as info:
+        load_scene(scene)
+    assert info.value.where == Location(str(tmp_path / "b.mtl"), 3, 1)

@@ -58,7 +58,7 @@ import numpy as np
 
 from raytracer.errors import Location, SceneError
 from raytracer.files import FileAccess, read_regular
-from raytracer.limits import MAX_INCLUDE_BYTES
+from raytracer.limits import MAX_INCLUDE_BYTES, MAX_MATERIALS
 from raytracer.scene import model
 
 __all__ = [
@@ -180,7 +180,7 @@ def to_material(
 
 
 def read_mtl(
-    path: str | Path, *, where: Location | None = None
+    path: str | Path, *, where: Location | None = None, limit: int = MAX_MATERIALS
 ) -> tuple[list[MtlMaterial], list[tuple[str, Location]]]:
     """Read a material library.
 
@@ -189,6 +189,9 @@ def read_mtl(
     path : str or Path
     where : Location or None
         Where the file is asked for: a file that cannot be read is reported there.
+    limit : int
+        The most materials it may define (:data:`~raytracer.limits.MAX_MATERIALS`,
+        less what the scene's other libraries took).
 
     Returns
     -------
@@ -200,15 +203,16 @@ def read_mtl(
     Raises
     ------
     SceneError
-        The file cannot be read, or holds a malformed number (at its location).
+        The file cannot be read, holds a malformed number (at its location), or
+        defines more than ``limit`` materials (at the first ``newmtl`` too many).
     """
     data = read_regular(path, limit=MAX_INCLUDE_BYTES, what="material library", where=where)
     # Latin-1, as for OBJ files: every byte is a character, names come through.
-    return parse_mtl(data.decode("latin-1"), file=str(path))
+    return parse_mtl(data.decode("latin-1"), file=str(path), limit=limit)
 
 
 def parse_mtl(
-    text: str, *, file: str = "<mtl>"
+    text: str, *, file: str = "<mtl>", limit: int = MAX_MATERIALS
 ) -> tuple[list[MtlMaterial], list[tuple[str, Location]]]:
     r"""Parse the text of an MTL file; see :func:`read_mtl`.
 
@@ -244,6 +248,8 @@ def parse_mtl(
             name = " ".join(t for t, _ in tokens[1:])
             if not name:
                 raise SceneError("newmtl needs a material name", where)
+            if len(materials) >= limit:  # before the file's millions are all built
+                raise SceneError(_too_many(limit), where)
             current = {"name": name, "where": where}
             continue
         if current is None:
@@ -271,6 +277,14 @@ def parse_mtl(
             note(key, f"unknown MTL key {key!r}; read past", where)
     finish()
     return materials, warnings
+
+
+def _too_many(limit: int) -> str:
+    return (
+        f"too many materials: the scene's material libraries may define {MAX_MATERIALS:,} in"
+        f" all, and this newmtl is one more than the {limit:,} left (docs/security.md);"
+        " merge materials or split the library"
+    )
 
 
 def _numbers(values, key: str, where: Location, file: str, number: int) -> list[float]:
@@ -363,7 +377,7 @@ def read_mtllib(reader, node) -> None:
         reader.warn(f"material library '{path}' is read already; this Mtllib is skipped", where)
         return
     reader.mtl_files.add(key)
-    materials, notes = read_mtl(path, where=where)
+    materials, notes = read_mtl(path, where=where, limit=MAX_MATERIALS - len(pool))
     for message, at in notes:
         reader.warn(message, at)
     folder = path.parent
