@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import struct
 import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 
 from raytracer.film import to_8bit
 from raytracer.frames import _FIELD, frame_name, has_frame_field
-from raytracer.image_io import check_output_path, write_image
+from raytracer.image_io import check_output_path, check_sides, write_image
 
 if TYPE_CHECKING:
     from raytracer.frames import Frame
@@ -116,7 +117,7 @@ def check_output(
             raise ValueError(f"bad frame field in '{path.name}': {error}") from None
         if len(names) < count:
             raise ValueError(f"the frame field of '{path.name}' gives two frames the same name")
-        check_output_path(path.with_name(frame_name(path.name, 0)))
+        check_output_path(path.with_name(frame_name(path.name, 0)), size)
         return Output(path, "frames", fps)
     if suffix in ANIMATIONS:
         folder = path.parent if str(path.parent) else Path(".")
@@ -124,6 +125,8 @@ def check_output(
             raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
         if path.is_dir():
             raise ValueError(f"cannot write '{path}': it is a folder")
+        if suffix == ".gif":
+            _check_gif(path, count, fps, size)
         if suffix == ".mp4":
             _require_ffmpeg()
             if size is not None and (size[0] % 2 or size[1] % 2):
@@ -133,13 +136,37 @@ def check_output(
                 )
         return Output(path, suffix[1:], fps)
     if count == 1:
-        check_output_path(path)
+        check_output_path(path, size)
         return Output(path, "image", fps)
     raise ValueError(
         f"'{path}' holds one image but there are {count} frames: name the frames with a "
         f"field ('{path.stem}_{{frame}}{path.suffix or '.png'}' or "
         f"'{path.stem}_%04d{path.suffix or '.png'}') or write one animation (.gif, .mp4)"
     )
+
+
+def _check_gif(path: Path, count: int, fps: float, size: tuple[int, int] | None) -> None:
+    """A GIF's limits, before rendering: its delays, its sides, the frames it keeps."""
+    from raytracer.limits import GIF_MAX_FPS, IMAGE_MEMORY_SHARE, human_bytes, physical_memory
+
+    if fps > GIF_MAX_FPS:
+        raise ValueError(
+            f"cannot write '{path}': a GIF keeps delays in hundredths of a second, so at most"
+            f" {GIF_MAX_FPS:g} frames a second, and --fps is {fps:g}; lower --fps or write .mp4"
+        )
+    if size is None:
+        return
+    check_sides(path, "GIF", size)
+    # Every frame is kept, 8-bit, until the GIF is encoded at the end.
+    need = 3 * size[0] * size[1] * count
+    memory = physical_memory()
+    if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
+        raise ValueError(
+            f"cannot write '{path}': a GIF of {count:,} frames of {size[0]}x{size[1]} keeps"
+            f" {human_bytes(need)} of frames until it is encoded, more than half of this"
+            f" machine's {human_bytes(memory)}; fewer --frames, a smaller --size, or numbered"
+            " images (out_{frame}.png)"
+        )
 
 
 def _require_ffmpeg():
@@ -263,13 +290,18 @@ class FrameWriter:
 
             with self._staged.open(self.output.path) as f:
                 # Pillow takes the delay in milliseconds; GIF keeps hundredths of a second.
-                iio.imwrite(
-                    f,
-                    np.stack(self._frames),
-                    extension=".gif",
-                    duration=1000 / self.output.fps,
-                    loop=0,
-                )
+                try:
+                    iio.imwrite(
+                        f,
+                        np.stack(self._frames),
+                        extension=".gif",
+                        duration=1000 / self.output.fps,
+                        loop=0,
+                    )
+                except (OSError, ValueError, TypeError, OverflowError, struct.error) as error:
+                    raise ValueError(
+                        f"cannot write '{self.output.path}': the GIF encoder says {error}"
+                    ) from None
         elif self.output.kind == "mp4":
             self._close_video()
             with self._staged.open(self.output.path) as f, open(self._video_file, "rb") as video:

@@ -19,83 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
-from raytracer import interrupts, limits
+from raytracer import interrupts, limits, options
 from raytracer.errors import RenderWarning, SceneError, SceneWarning
 from raytracer.settings import RenderSettings
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
-def _size(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if not match or min(int(match[1]), int(match[2])) < 1:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got '{text}'")
-    size = int(match[1]), int(match[2])
-    try:
-        limits.check_image_size(size)  # up front: the image alone must fit in memory
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-    return size
-
-
-def _square(what: str):
-    """An argparse type: a perfect square, ``what`` naming it in the message."""
-
-    def parse(text: str) -> int:
-        try:
-            n = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-        root = int(n**0.5 + 0.5) if n > 0 else 0
-        if n < 1 or root * root != n:
-            raise argparse.ArgumentTypeError(
-                f"{what} must be a perfect square (1, 4, 9, 16, ...), got {n}"
-            )
-        return n
-
-    return parse
-
-
-_spp = _square("samples per pixel")
-
-
-def _non_negative(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {n}")
-    return n
-
-
-def _positive(text: str) -> int:
-    n = _non_negative(text)
-    if n < 1:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return n
-
-
-def _seconds(text: str) -> float:
-    value = _finite(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got '{text}'")
-    return value
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got '{text}'")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m raytracer``."""
-    p = argparse.ArgumentParser(
+    p = options.Parser(
         prog="raytracer",
         description="Render a course scene file (.scd) to an image with a Whitted ray tracer.",
         epilog="Output format by extension: .png, .jpg, .ppm (8-bit, linear, clipped) or "
@@ -106,14 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("output", type=Path, help="the image to write (.png, .jpg, .ppm or .npy)")
     p.add_argument(
         "--size",
-        type=_size,
+        type=options.size,
         default=(512, 512),
         metavar="WxH",
         help="image size in pixels (default: 512x512)",
     )
     p.add_argument(
         "--spp",
-        type=_spp,
+        type=options.square(limits.MAX_SPP, "samples per pixel"),
         default=4,
         metavar="N",
         help="samples per pixel; must be a perfect square: a sqrt(N) x sqrt(N) "
@@ -121,14 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--depth",
-        type=_non_negative,
+        type=options.whole(0, limits.MAX_DEPTH, "bounces"),
         default=3,
         metavar="D",
         help="most mirror bounces per camera ray; 0 turns reflections off (default: 3)",
     )
     p.add_argument(
         "--time",
-        type=_finite,
+        type=options.real(-limits.MAX_MAGNITUDE, limits.MAX_MAGNITUDE, "", symmetric=True),
         default=0.0,
         metavar="T",
         help="value of the variable t in the scene's {expressions} (default: 0)",
@@ -161,13 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seed",
-        type=_non_negative,
+        type=options.whole(0, limits.MAX_SEED, ""),
         default=0,
         help="random seed for --jitter; the same seed gives the same image (default: 0)",
     )
     p.add_argument(
         "--workers",
-        type=_positive,
+        type=options.whole(1, None, "worker processes"),
         default=limits.usable_cores(),
         metavar="N",
         help="worker processes rendering tiles; 1 renders in this process; more than "
@@ -176,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--memory",
-        type=_positive,
+        type=options.whole(1, limits.MAX_MEMORY_MB, "MiB"),
         default=None,
         metavar="MB",
         help="working memory of each rendering process in MiB; tiles hold at most 32k "
@@ -189,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--light-samples",
-        type=_square("light samples"),
+        type=options.square(limits.MAX_LIGHT_SAMPLES, "light samples"),
         default=16,
         metavar="N",
         help="points each area light (type 3) is sampled by; a perfect square: a sqrt(N) x "
@@ -224,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--max-primitives",
-        type=_positive,
+        type=options.whole(1, limits.MAX_PRIMITIVES_OPTION, "objects"),
         default=limits.DEFAULT_MAX_PRIMITIVES,
         metavar="N",
         help="refuse scenes that expand to more than N objects after instancing "
@@ -233,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--time-limit",
-        type=_seconds,
+        type=options.real(0, limits.MAX_TIME_LIMIT, "seconds", above=True),
         default=None,
         metavar="SECONDS",
         help="stop after this many seconds of wall time, writing nothing "
@@ -260,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     no image written and nothing left behind; so does ``--time-limit``, with 1.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(options.arguments(argv))
     _check_arguments(parser, args)
     warnings.showwarning = _show_warning
     warnings.simplefilter("default", SceneWarning)
@@ -282,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         print(interrupts.INTERRUPTED_MESSAGE, file=sys.stderr)
         return getattr(e, "status", EXIT_INTERRUPTED)
     except (OSError, ValueError, MemoryError) as e:
-        print(f"raytracer: {_describe(e)}", file=sys.stderr)
+        print(f"raytracer: {_describe(e, args)}", file=sys.stderr)
     return EXIT_ERROR
 
 
@@ -299,6 +232,7 @@ def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) 
         ("--spp", args.spp, limits.SAFE_MAX_SPP, "samples per pixel"),
         ("--light-samples", args.light_samples, limits.SAFE_MAX_SPP, "light samples"),
         ("--depth", args.depth, limits.SAFE_MAX_DEPTH, "bounces"),
+        ("--frames", args.frames.count if args.frames else 1, limits.SAFE_MAX_FRAMES, "frames"),
     )
     for flag, value, cap, what in caps:
         if value > cap:
@@ -331,7 +265,7 @@ def _render(args: argparse.Namespace) -> int:
         return cli_frames.run(args, scene_reader(args), settings_of(args))
     # Fail before the work, not after it: every output can be written, and none is
     # another or an input (the scene file now; its meshes and textures once read).
-    fmt = check_output_path(args.output)
+    fmt = check_output_path(args.output, args.size)
     outputs = [("the image", args.output)]
     if args.stats is not None:
         outputs.append(("the --stats file", args.stats))
@@ -475,9 +409,9 @@ def _note(text: str) -> str:
     return f"{match['where']}: note: {match['message']}" if match else f"raytracer: note: {text}"
 
 
-def _describe(error: Exception) -> str:
+def _describe(error: Exception, args: argparse.Namespace | None = None) -> str:
     if isinstance(error, MemoryError):
-        return "out of memory; try a smaller --memory or --size"
+        return f"out of memory; try {options.memory_advice(args)}"
     if isinstance(error, OSError) and error.filename is not None:
         return f"{error.filename}: {error.strerror or error}"
     return str(error)

@@ -10,7 +10,6 @@ come from :func:`raytracer.frames.iter_frames` and go to
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -22,20 +21,29 @@ from raytracer.stats import Stats
 
 
 def _frame_range(text: str) -> FrameRange:
+    from raytracer import limits
+
+    shown = text if len(text) <= 60 else text[:60] + "..."
     try:
-        return FrameRange.parse(text)
+        frames = FrameRange.parse(text)
     except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
+        raise argparse.ArgumentTypeError(str(error).replace(text, shown)) from None
+    if frames.count > limits.MAX_FRAMES:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {limits.MAX_FRAMES:,} frames, got {frames.count:,}"
+            " (docs/security.md)"
+        )
+    if max(abs(frames.start), abs(frames.stop)) > limits.MAX_MAGNITUDE:
+        raise argparse.ArgumentTypeError(
+            f"frame times must have magnitudes up to {limits.MAX_MAGNITUDE:g}, got '{shown}'"
+        )
+    return frames
 
 
 def _fps(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
-    return value
+    from raytracer import limits, options
+
+    return options.real(limits.MIN_FPS, limits.MAX_FPS, "frames per second")(text)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

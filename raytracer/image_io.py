@@ -21,12 +21,16 @@ from raytracer.film import to_8bit
 from raytracer.outputs import Outputs
 
 FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
+# The widest and tallest image each format holds (PNG and PPM: more than --size allows).
+# JPEG's is libjpeg's JPEG_MAX_DIMENSION; a GIF's sides are 16-bit numbers.
+MAX_SIDES = {"JPEG": 65_500, "GIF": 65_535}
 
 
-def check_output_path(path: str | Path) -> str:
+def check_output_path(path: str | Path, size: tuple[int, int] | None = None) -> str:
     """The format for ``path``; ValueError if the extension or the folder is wrong.
 
-    Called before rendering, so that a typo costs nothing.
+    Called before rendering, so that a typo costs nothing; with ``size``
+    (``(width, height)``), an image too wide or tall for the format is refused too.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -38,7 +42,18 @@ def check_output_path(path: str | Path) -> str:
         raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
     if path.is_dir():
         raise ValueError(f"cannot write '{path}': it is a folder")
+    check_sides(path, FORMATS[suffix], size)
     return FORMATS[suffix]
+
+
+def check_sides(path: str | Path, fmt: str, size: tuple[int, int] | None) -> None:
+    """ValueError, naming --size, if ``fmt`` cannot hold an image of ``size`` (None: any)."""
+    most = MAX_SIDES.get(fmt)
+    if size is not None and most is not None and max(size) > most:
+        raise ValueError(
+            f"cannot write '{path}': a {fmt} image is at most {most:,} pixels wide and tall,"
+            f" and --size is {size[0]}x{size[1]}; choose a smaller --size or write a .png"
+        )
 
 
 def prepare_writer(path: str | Path) -> None:
@@ -86,7 +101,10 @@ def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = N
         else:
             import imageio.v3 as iio  # only for JPEG, which needs an encoder
 
-            iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+            try:
+                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+            except (OSError, ValueError, TypeError) as error:  # the encoder's own refusal
+                raise ValueError(f"cannot write '{path}': the encoder says {error}") from None
 
 
 def png_bytes(rgb: NDArray) -> bytes:

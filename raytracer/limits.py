@@ -74,6 +74,23 @@ SAFE_MAX_SPP = 64  # samples per pixel, and light samples per area light
 SAFE_MAX_DEPTH = 16
 SAFE_TIME_LIMIT = 600.0  # seconds
 
+# The ranges of the command line's numbers (raytracer/options.py, docs/security.md).
+# A pixel's samples are traced in one tile, and an area light's samples of a point
+# in one block: 2**20 of either take about 200 MB.
+MAX_SIDE = 1_000_000  # pixels a side of --size; the pixels must also fit in memory
+MAX_SPP = 2**20  # --spp, a 1024 x 1024 grid
+MAX_LIGHT_SAMPLES = 2**20  # --light-samples
+MAX_DEPTH = 1000  # --depth; 0.9**1000 is 2e-46 of a mirror's light
+MAX_SEED = 2**64 - 1  # --seed: the jitter's 64-bit key
+MAX_TIME_LIMIT = 1e7  # --time-limit in seconds (116 days); the interval timer's range
+MAX_MEMORY_MB = 2**20  # --memory in MiB (1 TiB)
+MAX_PRIMITIVES_OPTION = 10**9  # --max-primitives
+MAX_FRAMES = 100_000  # the N of --frames A:B:N: over an hour at 24 frames a second
+SAFE_MAX_FRAMES = 1_000  # with --safe
+MIN_FPS, MAX_FPS = 0.01, 1000.0  # --fps
+# A GIF keeps each frame's delay in hundredths of a second: at most 100 frames a second.
+GIF_MAX_FPS = 100.0
+
 # Bytes a pixel of the image needs while it is rendered: three float64 channels.
 BYTES_PER_PIXEL = 24
 # The image may take at most this share of the machine's physical memory (the

@@ -220,3 +220,85 @@ def test_the_material_limit_holds_for_the_libraries_together(tmp_path, monkeypat
     ) as info:
         load_scene(scene)
     assert info.value.where == Location(str(tmp_path / "b.mtl"), 3, 1)
+
+
+# --------------------------------------------------------------------------------------
+# 3. The command line's numbers: each option's range, one line before any work
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--seed", str(2**64), "expected 0 to 18,446,744,073,709,551,615"),
+        ("--seed", "-1", "expected 0 to"),
+        ("--time-limit", "1e300", "expected more than 0 and at most 10,000,000 seconds"),
+        ("--time-limit", "1e10", "at most 10,000,000 seconds"),
+        ("--time-limit", "nan", "expected more than 0"),
+        ("--spp", str(10**16), "expected at most 1,048,576 samples per pixel (1024 x 1024)"),
+        ("--spp", "9" * 5000, "expected a whole number, got '9999"),
+        ("--light-samples", str(10**20), "expected at most 1,048,576 light samples"),
+        ("--depth", str(10**12), "expected 0 to 1,000 bounces"),
+        ("--workers", "0", "expected at least 1 worker processes"),
+        ("--memory", str(10**20), "expected 1 to 1,048,576 MiB"),
+        ("--memory", "0", "expected 1 to 1,048,576 MiB"),
+        ("--max-primitives", str(10**30), "expected 1 to 1,000,000,000 objects"),
+        ("--size", f"{10**20}x1", "expected sides of 1 to 1,000,000 pixels"),
+        ("--time", "1e308", "expected a magnitude up to 1e+50"),
+        ("--time", "inf", "expected a magnitude up to 1e+50"),
+        ("--fps", "1e-300", "expected 0.01 to 1,000 frames per second"),
+        ("--fps", "0", "expected 0.01 to 1,000 frames per second"),
+        ("--frames", "0:1:1000000000", "expected at most 100,000 frames"),
+        ("--frames", "-1e308:1e308:3", "frame times must have magnitudes up to 1e+50"),
+    ],
+)
+def test_every_numeric_option_has_a_range_checked_first(tmp_path, capsys, option, value, message):
+    from raytracer.cli import main
+
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    with pytest.raises(SystemExit) as info:
+        main([str(scene), str(tmp_path / "o_{frame}.png"), f"{option}={value}", "--quiet"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert err.count("\n") == 1 and err.startswith(f"raytracer: error: argument {option}: ")
+    assert message in err and len(err) < 300, err
+    assert list(tmp_path.iterdir()) == [scene]
+
+
+def test_the_largest_seed_renders_and_one_more_is_refused(tmp_path):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    args = ("--jitter", "--size", "8x8", "--quiet")
+    done = run(scene, tmp_path / "o.png", "--seed", 2**64 - 1, *args)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    done = run(scene, tmp_path / "p.png", "--seed", 2**64, *args)
+    assert_error(done, status=2, starts="raytracer: error: argument --seed: expected 0 to")
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_safe_mode_caps_the_frames(tmp_path):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = run(scene, tmp_path / "o_{frame}.png", "--safe", "--frames", "0:1:5000", "--quiet")
+    assert_error(done, status=2, has="argument --frames: --safe allows at most 1,000 frames")
+
+
+def test_out_of_memory_advice_names_the_options_raised():
+    from argparse import Namespace
+
+    from raytracer.cli import _describe
+
+    text = _describe(MemoryError(), Namespace(frames="0:1:50", light_samples=65536, spp=4))
+    assert text == (
+        "out of memory; try fewer --frames, fewer --light-samples, or a smaller --memory or --size"
+    )
+
+
+@pytest.mark.parametrize("frames", ["-1:1:3", "-2.5:-1e-3:2"])
+def test_negative_frame_times_are_legal(tmp_path, frames):
+    scene = write(tmp_path / "s.scd", SCENE.format(more="(I m s (T {t} 0 -6))"))
+    done = run(scene, tmp_path / "o_{frame}.npy", "--frames", frames, "--size", "8x8", "--quiet")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    count = int(frames.rsplit(":", 1)[1])
+    assert sorted(p.name for p in tmp_path.glob("o_*.npy")) == [
+        f"o_{i:04d}.npy" for i in range(count)
+    ]
+    done = run(scene, tmp_path / "t.npy", "--time", "-1e-3", "--size", "8x8", "--quiet")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
