@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import struct
 import tempfile
@@ -37,6 +38,7 @@ from numpy.typing import NDArray
 from raytracer.film import to_8bit
 from raytracer.frames import _FIELD, frame_name, has_frame_field
 from raytracer.image_io import check_output_path, check_sides, write_image
+from raytracer.outputs import staging_prefix
 
 if TYPE_CHECKING:
     from raytracer.frames import Frame
@@ -111,10 +113,12 @@ def check_output(
     if _FIELD.search(str(path.parent)):
         raise ValueError(f"the frame field must be in the file name, not the folder: '{path}'")
     if has_frame_field(path):
+        _check_frame_widths(path)
         try:
             names = {p.name for p in Output(path, "frames").names(count)}
-        except ValueError as error:
+        except (ValueError, TypeError) as error:
             raise ValueError(f"bad frame field in '{path.name}': {error}") from None
+        _check_frame_names(path, names)
         if len(names) < count:
             raise ValueError(f"the frame field of '{path.name}' gives two frames the same name")
         check_output_path(path.with_name(frame_name(path.name, 0)), size)
@@ -143,6 +147,58 @@ def check_output(
         f"field ('{path.stem}_{{frame}}{path.suffix or '.png'}' or "
         f"'{path.stem}_%04d{path.suffix or '.png'}') or write one animation (.gif, .mp4)"
     )
+
+
+def _check_frame_widths(path: Path) -> None:
+    """Refuse a field wider than a file name (``{frame:>999999999}`` would fill memory)."""
+    from raytracer.outputs import NAME_MAX
+
+    for match in _FIELD.finditer(path.name):
+        spec = match["spec"] or match["width"] or ""
+        if any(len(d) > 3 or int(d) > NAME_MAX for d in re.findall(r"\d+", spec)):
+            raise ValueError(
+                f"bad frame field in '{path.name}': '{match[0]}' is wider than the {NAME_MAX}"
+                " bytes a file name may have; use {frame} or {frame:03d}"
+            )
+
+
+def _check_frame_names(path: Path, names: Iterable[str]) -> None:
+    """Every name a frame field gives is one a file can have: printable, short enough."""
+    from raytracer.outputs import NAME_MAX
+
+    for name in names:
+        if not name.isprintable() or "/" in name:
+            shown = name.encode("unicode_escape").decode("ascii")
+            raise ValueError(
+                f"bad frame field in '{path.name}': it gives the name '{shown}', which is not a"
+                " file name; use {frame} or {frame:03d}"
+            )
+        if len(os.fsencode(name)) > NAME_MAX:
+            raise ValueError(
+                f"bad frame field in '{path.name}': it gives names of more than {NAME_MAX} bytes,"
+                " longer than a file name may be; shorten the name"
+            )
+
+
+def check_single_image(path: str | Path, size: tuple[int, int] | None = None) -> str:
+    """The one rule for an image without ``--frames``, in every mode: its format.
+
+    The name is written as it is, in one of the image formats; a frame field or
+    an animation's extension asks for ``--frames``.
+
+    Raises
+    ------
+    ValueError
+        A name with a frame field, a ``.gif`` or ``.mp4``, or one
+        :func:`~raytracer.image_io.check_output_path` refuses.
+    """
+    path = Path(path)
+    if has_frame_field(path) or path.suffix.lower() in ANIMATIONS:
+        raise ValueError(
+            f"'{path}' names frames or an animation, but without --frames there is one image:"
+            " give --frames A:B:N, or name one image (.png, .jpg, .ppm, .npy)"
+        )
+    return check_output_path(path, size)
 
 
 def _check_gif(path: Path, count: int, fps: float, size: tuple[int, int] | None) -> None:
@@ -244,7 +300,9 @@ class FrameWriter:
             ffmpeg = _require_ffmpeg()
             folder = self.output.path.parent if str(self.output.path.parent) else Path(".")
             fd, name = tempfile.mkstemp(
-                prefix=f".{self.output.path.name}.", suffix=".ffmpeg.part", dir=folder
+                prefix=staging_prefix(self.output.path.name, ".ffmpeg.part"),
+                suffix=".ffmpeg.part",
+                dir=folder,
             )
             os.close(fd)
             self._video_file = Path(name)

@@ -253,7 +253,8 @@ def _clamp_workers(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from raytracer.image_io import check_output_path, prepare_writer, write_image
+    from raytracer.animation_io import check_single_image
+    from raytracer.image_io import prepare_writer, write_image
     from raytracer.outputs import Outputs, check_outputs
     from raytracer.render import render_full
     from raytracer.scene import load_scene
@@ -265,7 +266,7 @@ def _render(args: argparse.Namespace) -> int:
         return cli_frames.run(args, scene_reader(args), settings_of(args))
     # Fail before the work, not after it: every output can be written, and none is
     # another or an input (the scene file now; its meshes and textures once read).
-    fmt = check_output_path(args.output, args.size)
+    fmt = check_single_image(args.output, args.size)
     outputs = [("the image", args.output)]
     if args.stats is not None:
         outputs.append(("the --stats file", args.stats))

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from raytracer.animation_io import DEFAULT_FPS, FrameWriter, check_output
+from raytracer.animation_io import DEFAULT_FPS, FrameWriter, check_output, check_single_image
 from raytracer.frames import FrameRange, Loader, frame_times, iter_frames
 from raytracer.settings import RenderSettings
 from raytracer.stats import Stats
@@ -96,26 +96,23 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
 
     frames = args.frames if args.frames is not None else [args.time]
     times = frame_times(frames)
+    if args.frames is None:  # one image: named as a render here names it
+        check_single_image(args.output, settings.size)
     try:
         output = check_output(args.output, len(times), fps=args.fps, size=settings.size)
     except ModuleNotFoundError as error:
         print(f"raytracer: {error}", file=sys.stderr)
         return 1
     names = output.names(len(times))
-    # The frames share a folder and have distinct names: checking the first one checks
-    # the folder, and a collision of the others with the --stats file or an input is
-    # checked by name below.
-    outputs = [("the animation" if len(names) == 1 else "frame 0", names[0])]
+    # Every output (each frame, the --stats file) against the others and the inputs,
+    # before anything renders; the scene's own files are added once it is read.
+    if output.kind == "frames":
+        outputs = [(f"frame {i}", name) for i, name in enumerate(names)]
+    else:
+        outputs = [("the animation" if output.kind in ("gif", "mp4") else "the image", names[0])]
     if args.stats is not None:
         outputs.append(("the --stats file", args.stats))
     check_outputs(outputs, [("the scene file", args.scene)])
-    named = {p.resolve(): i for i, p in enumerate(names)}
-    for label, other in [("the scene file", args.scene), ("the --stats file", args.stats)]:
-        if other is not None and Path(other).resolve() in named:
-            raise ValueError(
-                f"frame {named[Path(other).resolve()]} '{names[named[Path(other).resolve()]]}' "
-                f"is {label} '{other}': refusing to write over it"
-            )
 
     first = []
 

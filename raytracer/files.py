@@ -43,7 +43,10 @@ from pathlib import Path
 from raytracer.errors import Location, SceneError
 from raytracer.limits import MAX_INCLUDE_BYTES, human_bytes
 
-__all__ = ["FileAccess", "describe_kind", "read_regular"]
+__all__ = ["FileAccess", "describe_kind", "read_regular", "short_name"]
+
+# The longest name a file system holds: a component, and a whole path (bytes).
+NAME_MAX, PATH_MAX = 255, 4096
 
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
@@ -52,6 +55,20 @@ _KINDS = (
     (stat.S_ISBLK, "a block device"),
     (stat.S_ISSOCK, "a socket"),
 )
+
+
+def short_name(text: str, most: int = 200) -> str:
+    """A file name as messages show it: whole up to ``most`` characters, else cut.
+
+    A scene (or an MTL file) may hold a name of megabytes; the message shows
+    its start and its length instead of echoing all of it.
+
+    Examples
+    --------
+    >>> short_name("a.png"), short_name("x" * 1000, most=10)
+    ('a.png', 'xxxxx...(1,000 characters)')
+    """
+    return text if len(text) <= most else f"{text[: most // 2]}...({len(text):,} characters)"
 
 
 def describe_kind(mode: int) -> str:
@@ -105,7 +122,7 @@ def read_regular(
     writer forever, and checking the name before opening it would leave a gap
     in which the name could be swapped for another file.
     """
-    shown = str(path) if shown is None else shown
+    shown = short_name(str(path) if shown is None else shown)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
     flags |= getattr(os, "O_CLOEXEC", 0)
     try:
@@ -218,6 +235,22 @@ class FileAccess:
             file; larger than :attr:`limit`; or, with :attr:`safe`, an absolute
             name, a ``..`` or a link out of the allowed folders.
         """
+        shown = short_name(text)
+        try:
+            encoded = os.fsencode(text)
+        except UnicodeError:
+            encoded = text.encode("utf-8", "surrogatepass")
+        longest = max((len(part) for part in encoded.split(b"/")), default=0)
+        if longest > NAME_MAX or len(encoded) > PATH_MAX or b"\0" in encoded:
+            why = (
+                "holds a zero byte"
+                if b"\0" in encoded
+                else (
+                    f"is {len(encoded):,} bytes long; file names have at most {NAME_MAX} bytes a"
+                    f" folder and {PATH_MAX:,} in all"
+                )
+            )
+            raise SceneError(f"{what} name '{shown}' {why}", where)
         name = Path(text)
         if self.safe:
             self._check_safe_name(text, name, where, what)
@@ -238,7 +271,7 @@ class FileAccess:
             if not stat.S_ISREG(info.st_mode):
                 found = "" if str(path) == text else f" ({path})"
                 raise SceneError(
-                    f"{what} '{text}'{found} is {describe_kind(info.st_mode)}; only regular "
+                    f"{what} '{shown}'{found} is {describe_kind(info.st_mode)}; only regular "
                     "files are read",
                     where,
                 )
@@ -247,21 +280,22 @@ class FileAccess:
             self.inputs.append(path)
             return path
         if name.is_absolute():
-            raise SceneError(f"{what} '{text}' not found", where)
+            raise SceneError(f"{what} '{shown}' not found", where)
         tried = ", ".join(f"{folder} ({how})" for folder, how in folders)
         hint = "" if self.include_paths else "; --include-path DIR adds a folder to look in"
-        raise SceneError(f"{what} '{text}' not found; looked in {tried}{hint}", where)
+        raise SceneError(f"{what} '{shown}' not found; looked in {tried}{hint}", where)
 
     def _check_safe_name(self, text: str, name: Path, where: Location | None, what: str) -> None:
+        shown = short_name(text)
         if name.is_absolute():
             raise SceneError(
-                f"--safe: {what} '{text}' is an absolute path; names must be relative to the "
+                f"--safe: {what} '{shown}' is an absolute path; names must be relative to the "
                 "scene's folder or an --include-path folder",
                 where,
             )
         if ".." in name.parts:
             raise SceneError(
-                f"--safe: {what} '{text}' goes up a folder with '..'; names must stay inside "
+                f"--safe: {what} '{shown}' goes up a folder with '..'; names must stay inside "
                 "the scene's folder or an --include-path folder",
                 where,
             )
@@ -275,11 +309,12 @@ class FileAccess:
         self, text: str, path: Path, folder: Path | None, where: Location | None, what: str
     ) -> None:
         """Refuse a file that a symbolic link puts outside the folder it was found in."""
+        shown = short_name(text)
         real = Path(os.path.realpath(path))
         base = Path(os.path.realpath(folder if folder is not None else self.folder))
         if not real.is_relative_to(base):
             raise SceneError(
-                f"--safe: {what} '{text}' leads out of {folder} through a symbolic link "
+                f"--safe: {what} '{shown}' leads out of {folder} through a symbolic link "
                 f"(to {real}); only files inside the scene's folder and the --include-path "
                 "folders are read",
                 where,

@@ -378,14 +378,22 @@ def check_expressions(path: Path, times: Sequence[float], *, load: Loader | None
     ------
     FrameError
         The first frame whose scene does not read.
+    SceneError
+        The file is not a regular file of at most ``MAX_SCENE_BYTES`` (as
+        :func:`raytracer.scene.load_scene` refuses it).
     """
+    from raytracer.files import read_regular
+    from raytracer.limits import MAX_SCENE_BYTES
     from raytracer.scene.expressions import evaluate
     from raytracer.scene.lexer import TokenKind, decode, iter_tokens
 
+    # Read as every mode reads a scene file: a named pipe or a device is refused
+    # here, before any frame or cluster starts, not read until memory runs out.
+    data = read_regular(path, limit=MAX_SCENE_BYTES, what="scene file")
     try:
-        text = decode(path.read_bytes())
+        text = decode(data)
         expressions = [tok for tok in iter_tokens(text, str(path)) if tok.kind is TokenKind.EXPR]
-    except (OSError, SceneError):
+    except SceneError:
         return  # reading the first frame reports it, with its location
     if not expressions:
         return

@@ -8,6 +8,7 @@ never leaves a half-written file and never clobbers an existing one.
 
 from __future__ import annotations
 
+import os
 import struct
 import warnings
 import zlib
@@ -17,8 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.errors import RenderWarning
+from raytracer.files import short_name
 from raytracer.film import to_8bit
-from raytracer.outputs import Outputs
+from raytracer.outputs import NAME_MAX, Outputs
 
 FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
 # The widest and tallest image each format holds (PNG and PPM: more than --size allows).
@@ -37,6 +39,12 @@ def check_output_path(path: str | Path, size: tuple[int, int] | None = None) -> 
     if suffix not in FORMATS:
         known = ", ".join(sorted(FORMATS))
         raise ValueError(f"cannot tell the image format of '{path}': use one of {known}")
+    name_bytes = len(os.fsencode(path.name))
+    if name_bytes > NAME_MAX:
+        raise ValueError(
+            f"cannot write '{short_name(str(path))}': its name is {name_bytes:,} bytes long, and"
+            f" a file name may have at most {NAME_MAX}"
+        )
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")

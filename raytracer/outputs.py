@@ -44,7 +44,12 @@ from typing import BinaryIO
 
 from raytracer.interrupts import held
 
-__all__ = ["Outputs", "check_outputs", "target"]
+__all__ = ["NAME_MAX", "Outputs", "check_outputs", "staging_prefix", "target"]
+
+# The longest file name (bytes, one path component) the common file systems hold.
+NAME_MAX = 255
+# The random part mkstemp adds to a name.
+_RANDOM = 8
 
 
 def target(path: str | Path) -> Path:
@@ -52,11 +57,33 @@ def target(path: str | Path) -> Path:
     return Path(os.path.realpath(path))
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def staging_prefix(name: str, suffix: str = ".part") -> str:
+    """The ``prefix`` of a hidden temporary file for ``name`` whose name stays legal.
+
+    ``.NAME.XXXXXXXX.part``, with NAME cut (by bytes) so that the whole is at most
+    :data:`NAME_MAX` bytes: a legal output name of 241 to 255 bytes is staged too.
+
+    Examples
+    --------
+    >>> staging_prefix("o.png")
+    '.o.png.'
+    >>> len(staging_prefix("x" * 255)) + 8 + len(".part")
+    255
+    """
+    room = NAME_MAX - _RANDOM - len(os.fsencode(suffix)) - 2
+    return f".{os.fsdecode(os.fsencode(name)[:room])}."
+
+
+def _keys(path: Path) -> set:
+    """What identifies the file writing ``path`` replaces: its real path, and its inode if any."""
+    real = target(path)
+    keys: set = {("path", str(real))}
     try:
-        return os.path.samefile(a, b)  # hard links and every spelling of one path
-    except OSError:  # one of them does not exist (yet)
-        return target(a) == target(b)
+        info = os.stat(real)
+        keys.add(("inode", info.st_dev, info.st_ino))  # hard links and every spelling
+    except (OSError, ValueError):
+        pass  # not there (yet)
+    return keys
 
 
 def check_outputs(
@@ -77,21 +104,40 @@ def check_outputs(
         An output's folder is missing or cannot be written to, it is a folder or a
         read-only file, or it is the same file as another output or an input;
         the message names the paths as given.
+
+    Notes
+    -----
+    Linear in the number of paths (the frames of an animation are many): each
+    folder is probed once, and collisions are found through each file's real
+    path and inode.
     """
+    probed: set[Path] = set()
     for label, path in outputs:
-        _check_writable(label, Path(path))
-    for i, (label, path) in enumerate(outputs):
-        for other_label, other in outputs[:i]:
-            if _same_file(Path(path), Path(other)):
-                raise ValueError(f"{label} '{path}' is the same file as {other_label} '{other}'")
-        for input_label, source in inputs:
-            if _same_file(Path(path), Path(source)):
+        _check_writable(label, Path(path), probed)
+    read: dict = {}
+    for input_label, source in inputs:
+        for key in _keys(Path(source)):
+            read.setdefault(key, (input_label, source))
+    written: dict = {}
+    for label, path in outputs:
+        keys = _keys(Path(path))
+        for key in keys:
+            if key in written:
+                other_label, other = written[key]
                 raise ValueError(
-                    f"{label} '{path}' is {input_label} '{source}': refusing to write over an input"
+                    f"{label} '{_short(path)}' is the same file as {other_label} '{_short(other)}'"
                 )
+            if key in read:
+                input_label, source = read[key]
+                raise ValueError(
+                    f"{label} '{_short(path)}' is {input_label} '{_short(source)}': refusing to"
+                    " write over an input"
+                )
+        for key in keys:
+            written[key] = (label, path)
 
 
-def _check_writable(label: str, path: Path) -> None:
+def _check_writable(label: str, path: Path, probed: set[Path] | None = None) -> None:
     where = target(path)
     if where.is_dir():
         raise ValueError(f"cannot write {label} '{path}': it is a folder")
@@ -99,16 +145,33 @@ def _check_writable(label: str, path: Path) -> None:
     if not folder.is_dir():
         shown = path.parent if str(path.parent) else Path(".")
         raise ValueError(f"cannot write {label} '{path}': folder '{shown}' does not exist")
-    try:
-        with held():  # a Ctrl-C here must not leave the probe behind
-            fd, probe = tempfile.mkstemp(prefix=f".{where.name}.", suffix=".part", dir=folder)
-            os.close(fd)
-            os.unlink(probe)
-    except OSError as error:
-        reason = error.strerror or type(error).__name__
-        raise ValueError(f"cannot write {label} '{path}': {reason}") from None
+    name_bytes = len(os.fsencode(where.name))
+    if name_bytes > NAME_MAX:
+        raise ValueError(
+            f"cannot write {label} '{_short(path)}': its name is {name_bytes:,} bytes long, and"
+            f" a file name may have at most {NAME_MAX}"
+        )
+    if probed is None or folder not in probed:
+        try:
+            with held():  # a Ctrl-C here must not leave the probe behind
+                fd, probe = tempfile.mkstemp(
+                    prefix=staging_prefix(where.name), suffix=".part", dir=folder
+                )
+                os.close(fd)
+                os.unlink(probe)
+        except OSError as error:
+            reason = error.strerror or type(error).__name__
+            raise ValueError(f"cannot write {label} '{_short(path)}': {reason}") from None
+        if probed is not None:
+            probed.add(folder)
     if where.exists() and not os.access(where, os.W_OK):
         raise ValueError(f"cannot write {label} '{path}': the file is read-only")
+
+
+def _short(path: str | Path, most: int = 200) -> str:
+    """A path as messages show it: whole up to ``most`` characters, else cut with its length."""
+    text = str(path)
+    return text if len(text) <= most else f"{text[: most // 2]}...({len(text):,} characters)"
 
 
 class Outputs:
@@ -141,7 +204,7 @@ class Outputs:
         try:
             with held():  # made and recorded as one step: discard() finds every one
                 fd, tmp = tempfile.mkstemp(
-                    prefix=f".{destination.name}.", suffix=".part", dir=destination.parent
+                    prefix=staging_prefix(destination.name), suffix=".part", dir=destination.parent
                 )
                 self._staged.append((tmp, destination))
         except OSError as error:

@@ -9,6 +9,7 @@ file is made in the test's own folder.
 """
 
 import io
+import os
 import resource
 import struct
 import subprocess
@@ -302,3 +303,125 @@ def test_negative_frame_times_are_legal(tmp_path, frames):
     ]
     done = run(scene, tmp_path / "t.npy", "--time", "-1e-3", "--size", "8x8", "--quiet")
     assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
+# --------------------------------------------------------------------------------------
+# 4. Frames, the cluster and the outputs: the same checks as one image, before any work
+
+
+@pytest.mark.parametrize("mode", [("--frames", "0:1:2"), ("--scheduler", "local")])
+def test_a_fifo_or_a_device_as_the_scene_is_refused_in_every_mode(tmp_path, mode):
+    fifo = tmp_path / "pipe.scd"
+    os.mkfifo(fifo)
+    out = tmp_path / ("o_{frame}.png" if mode[0] == "--frames" else "o.png")
+    done = run(fifo, out, *mode, "--size", "8x8", "--quiet", timeout=60)
+    assert_error(done, has=f"cannot read scene file '{fifo}': it is a named pipe (FIFO)")
+    if Path("/dev/zero").exists():
+        done = run("/dev/zero", out, *mode, "--size", "8x8", "--quiet", timeout=60)
+        assert_error(done, has="cannot read scene file '/dev/zero': it is a character device")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe.scd"]
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("o_{frame:c}.png", "it gives the name 'o_\\x00.png', which is not a file name"),
+        ("o_{frame:>999999999}.png", "is wider than the 255 bytes a file name may have"),
+        ("o_%0999999999d.png", "is wider than the 255 bytes a file name may have"),
+        ("o_{frame:s}.png", "bad frame field in 'o_{frame:s}.png'"),
+        ("x" * 250 + "{frame:08d}.png", "gives names of more than 255 bytes"),
+    ],
+)
+def test_frame_fields_that_give_no_file_name_are_refused(tmp_path, name, message):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = run(scene, tmp_path / name, "--frames", "0:1:2", "--size", "8x8", "--quiet")
+    assert_error(done, starts="raytracer: bad frame field in", has=message)
+    assert len(done.stderr) < 400
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+def test_output_names_up_to_255_bytes_are_written_and_longer_ones_refused(tmp_path):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    for length in (241, 255):
+        name = "n" * (length - 4) + ".png"
+        done = run(scene, tmp_path / name, "--size", "8x8", "--quiet")
+        assert done.returncode == 0 and done.stderr == "", done.stderr
+        assert (tmp_path / name).is_file()
+    frames = "f" * 247 + "{frame}.png"  # 255 bytes once filled in
+    done = run(scene, tmp_path / frames, "--frames", "0:1:2", "--size", "8x8", "--quiet")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    done = run(scene, tmp_path / ("n" * 252 + ".png"), "--size", "8x8", "--quiet")
+    assert_error(done, has="its name is 256 bytes long, and a file name may have at most 255")
+    assert len(done.stderr) < 400 and leftovers(tmp_path) == []
+
+
+def test_a_huge_file_name_in_a_library_is_shortened_in_the_message(tmp_path):
+    write(tmp_path / "m.mtl", "newmtl a\nmap_Kd " + "n" * 2_000_000 + ".png\n")
+    scene = write(tmp_path / "s.scd", '(Mtllib "m.mtl")\n' + SCENE.format(more=""))
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet")
+    assert_error(done, starts=f"{tmp_path / 'm.mtl'}:2:8: texture name 'nnn")
+    assert "(2,000,004 characters)" in done.stderr and len(done.stderr) < 500
+
+
+@pytest.mark.parametrize(
+    ("out", "extra", "message"),
+    [
+        ("o.jpg", ("--size", "65501x2"), "a JPEG image is at most 65,500 pixels wide and tall"),
+        ("o_{frame}.jpg", ("--size", "2x70000", "--frames", "0:1:2"), "a JPEG image is at most"),
+        ("o.gif", ("--size", "70000x2", "--frames", "0:1:2"), "a GIF image is at most 65,535"),
+        ("o.gif", ("--fps", "500", "--frames", "0:1:2"), "at most 100 frames a second"),
+        ("o.gif", ("--size", "4000x4000", "--frames", "0:1:100000"), "fewer --frames"),
+    ],
+)
+def test_what_an_encoder_cannot_hold_is_refused_before_rendering(tmp_path, out, extra, message):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = run(scene, tmp_path / out, "--quiet", *extra, timeout=60)
+    assert_error(done, starts="raytracer: cannot write", has=message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+def test_a_gif_at_the_fastest_rate_plays_every_frame(tmp_path):
+    scene = write(tmp_path / "s.scd", SCENE.format(more="(I m s (T {6 * t - 3} 0 -6))"))
+    done = run(scene, tmp_path / "o.gif", "--frames", "0:1:3", "--fps", "100", "--size", "16x16")
+    assert done.returncode == 0, done.stderr
+    with Image.open(tmp_path / "o.gif") as gif:
+        assert gif.n_frames == 3 and gif.info["duration"] == 10
+
+
+def test_a_frame_that_would_overwrite_a_texture_is_refused_before_rendering(tmp_path):
+    Image.new("RGB", (4, 4), (200, 100, 50)).save(tmp_path / "t_0001.png")
+    before = (tmp_path / "t_0001.png").read_bytes()
+    scene = textured_scene(tmp_path, "t_0001.png")
+    done = run(scene, tmp_path / "t_{frame}.png", "--frames", "0:1:3", "--size", "8x8", "--quiet")
+    assert_error(done, has="frame 1 '")
+    assert "is a file the scene reads" in done.stderr
+    assert (tmp_path / "t_0001.png").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd", "t_0001.png"]
+
+
+@pytest.mark.parametrize("obstacle", ["folder", "dangling", "same"])
+def test_every_frame_path_is_checked_before_the_first_frame_renders(tmp_path, obstacle):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    third = tmp_path / "o_0002.png"
+    if obstacle == "folder":
+        third.mkdir()
+        message = "cannot write frame 2"
+    elif obstacle == "dangling":
+        third.symlink_to(tmp_path / "missing" / "x.png")
+        message = "cannot write frame 2"
+    else:
+        third.symlink_to(tmp_path / "o_0000.png")
+        message = "frame 2 '"
+    done = run(scene, tmp_path / "o_{frame}.png", "--frames", "0:1:3", "--size", "8x8", "--quiet")
+    assert_error(done, starts=f"raytracer: {message}")
+    assert not (tmp_path / "o_0000.png").exists() and not (tmp_path / "o_0001.png").exists()
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("mode", [(), ("--scheduler", "local")])
+@pytest.mark.parametrize("name", ["o_{frame}.png", "o.gif"])
+def test_one_image_is_named_by_one_rule_in_every_mode(tmp_path, mode, name):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = run(scene, tmp_path / name, *mode, "--size", "8x8", "--quiet")
+    assert_error(done, has="without --frames there is one image: give --frames A:B:N")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
