@@ -321,7 +321,10 @@ class FrameWriter:
                 ffmpeg_log_level="error",
             )
             self._video.send(None)
-        self._video.send(rgb)
+        try:
+            self._video.send(rgb)
+        except (OSError, RuntimeError, ValueError) as error:  # ffmpeg's own refusal
+            raise ValueError(f"cannot write '{self.output.path}': ffmpeg says {error}") from None
 
     def _close_video(self) -> None:
         if self._video is not None:

@@ -237,6 +237,14 @@ def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) 
     for flag, value, cap, what in caps:
         if value > cap:
             parser.error(f"argument {flag}: --safe allows at most {cap:,} {what}, got {value:,}")
+    # The work of the whole run: no more camera samples than the largest image allows.
+    frames = args.frames.count if args.frames else 1
+    samples, most = frames * width * height * args.spp, limits.SAFE_MAX_PIXELS * limits.SAFE_MAX_SPP
+    if samples > most:
+        parser.error(
+            f"argument --frames: --safe allows at most {most:,} camera samples in all (frames x"
+            f" pixels x --spp), got {samples:,}; fewer --frames, a smaller --size or --spp"
+        )
 
 
 def _clamp_workers(args: argparse.Namespace) -> None:

@@ -425,3 +425,11 @@ def test_one_image_is_named_by_one_rule_in_every_mode(tmp_path, mode, name):
     done = run(scene, tmp_path / name, *mode, "--size", "8x8", "--quiet")
     assert_error(done, has="without --frames there is one image: give --frames A:B:N")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+def test_safe_mode_estimates_the_work_of_all_frames_before_starting(tmp_path):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    args = ("--safe", "--frames", "0:1:1000", "--size", "2048x2048", "--spp", "16", "--quiet")
+    done = run(scene, tmp_path / "o_{frame}.png", *args)
+    assert_error(done, status=2, has="--safe allows at most 1,073,741,824 camera samples in all")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
