@@ -123,8 +123,20 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
             )
         client = distributed.Client(cluster, timeout=timeout)
     else:
+        # The address's form and a bounded handshake first (raytracer/cluster_address.py):
+        # Dask's client may wait forever on a silent server, or allocate what garbage asks.
+        from raytracer.cluster_address import AddressError, parse_address, probe
+
         try:
-            client = distributed.Client(address, timeout=timeout)
+            parsed = parse_address(address)
+        except AddressError as error:
+            raise ClusterError(str(error)) from None
+        started = time.monotonic()
+        if parsed.scheme == "tcp":
+            probe(parsed, timeout)
+        left = max(1.0, timeout - (time.monotonic() - started))
+        try:
+            client = distributed.Client(parsed.url, timeout=left)
         except Exception as error:  # OSError, or garbage from a server that is not Dask
             raise ClusterError(
                 f"cannot reach a Dask scheduler at {address} within {timeout:g} s "

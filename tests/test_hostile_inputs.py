@@ -14,6 +14,7 @@ import resource
 import struct
 import subprocess
 import sys
+import time
 import zlib
 from pathlib import Path
 
@@ -432,4 +433,106 @@ def test_safe_mode_estimates_the_work_of_all_frames_before_starting(tmp_path):
     args = ("--safe", "--frames", "0:1:1000", "--size", "2048x2048", "--spp", "16", "--quiet")
     done = run(scene, tmp_path / "o_{frame}.png", *args)
     assert_error(done, status=2, has="--safe allows at most 1,073,741,824 camera samples in all")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+# --------------------------------------------------------------------------------------
+# 5. The Dask handshake: bounded, and garbage is "not a Dask scheduler" (loopback only)
+
+
+@pytest.fixture
+def server():
+    """``server(answer)``: a loopback TCP server whose connections get ``answer(conn)``."""
+    import socket
+    import threading
+
+    servers = []
+
+    def start(answer):
+        listener = socket.create_server(("127.0.0.1", 0))
+        servers.append(listener)
+
+        def serve():
+            while True:
+                try:
+                    conn, _ = listener.accept()
+                except OSError:
+                    return
+                threading.Thread(target=answer, args=(conn,), daemon=True).start()
+
+        threading.Thread(target=serve, daemon=True).start()
+        return listener.getsockname()[1]
+
+    yield start
+    for listener in servers:
+        listener.close()
+
+
+def _silent(conn):
+    time.sleep(30)
+    conn.close()
+
+
+def _http(conn):
+    conn.recv(1024)
+    conn.sendall(b"HTTP/1.0 400 Bad Request\r\nContent-Type: text/html\r\n\r\n<html></html>")
+    conn.close()
+
+
+def _bytes(conn):
+    try:
+        conn.sendall(b"\xff" * 100_000)
+    except OSError:
+        pass
+    conn.close()
+
+
+@pytest.mark.parametrize(
+    ("answer", "message"),
+    [
+        (_silent, "accepted the connection but did not answer as a Dask scheduler within 2 s"),
+        (_http, "is not a Dask scheduler: it answered b'HTTP/1.0'"),
+        (_bytes, "is not a Dask scheduler: it answered b'\\xff\\xff"),
+    ],
+)
+def test_a_server_that_is_not_a_dask_scheduler_is_told_apart_in_time(server, answer, message):
+    pytest.importorskip("distributed")
+    from raytracer.cluster import ClusterError, connect
+
+    port = server(answer)
+    started = time.monotonic()
+    with pytest.raises(ClusterError) as info:
+        with connect(f"tcp://127.0.0.1:{port}", timeout=2):
+            pass
+    assert time.monotonic() - started < 5
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("inproc://127.0.0.1/1/2", "'inproc' is not a network address"),
+        ("ucx://127.0.0.1:8786", "'ucx' is not a network address"),
+        ("tcp://127.0.0.1:99999", "the port must be a number from 1 to 65535"),
+        ("tcp://127.0.0.1:0", "the port must be a number from 1 to 65535"),
+        ("127.0.0.1:http", "the port must be a number from 1 to 65535"),
+        ("tcp://", "it is not of the form HOST:PORT"),
+    ],
+)
+def test_malformed_scheduler_addresses_fail_at_once_in_one_line(tmp_path, address, message):
+    pytest.importorskip("distributed")
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    started = time.monotonic()
+    done = run(scene, tmp_path / "o.png", "--scheduler", address, "--size", "8x8", "--quiet")
+    assert time.monotonic() - started < 30  # no 10 s wait: (the imports take some)
+    assert_error(done, starts="raytracer: cannot use the Dask scheduler address", has=message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+def test_the_cli_says_not_a_dask_scheduler_for_an_http_server(tmp_path, server):
+    pytest.importorskip("distributed")
+    port = server(_http)
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = run(scene, tmp_path / "o.png", "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet")
+    assert_error(done, starts=f"raytracer: tcp://127.0.0.1:{port} is not a Dask scheduler")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
