@@ -7,6 +7,8 @@ independent scalar tracer); no test module imports another.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from itertools import product
 from pathlib import Path
 
@@ -365,3 +367,69 @@ MIRRORS = (
 (Render g)
 """
 )
+
+
+# --------------------------------------------------------------------------------------
+# The command line in a subprocess, and what its hostile-input tests check of it
+
+SCENE = """(Material m (color .8 .3 .2) (ma .2) (ml .7) (ms .3) (msp 20) (mr .2))
+(Sphere s (material m))
+(Light a (type 0) (color .3 .3 .3))
+(Light p (type 2) (color 1 1 1))
+(Camera c (l -1) (r 1) (b -1) (t 1) (n 1))
+(G g (I c1 c) (I a1 a) (I p1 p (T 3 3 0)) (I s1 s (T 0 0 -4)) {more})
+(Render g)
+"""
+
+# A render that takes far longer than any signal test waits: many mirror
+# spheres at a large size and many samples.
+SLOW_SCENE = SCENE.format(
+    more=" ".join(f"(I m{i} s (S .3 .3 .3) (T {i % 7 - 3} {i // 7 - 3} -6))" for i in range(49))
+)
+SLOW_ARGS = ("--size", "1600x1600", "--spp", "16", "--depth", "6", "--workers", "2", "--quiet")
+INTERRUPTED = "raytracer: interrupted; no image written\n"
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def scene_with(tmp_path: Path, more: str = "", head: str = "", name: str = "s.scd") -> Path:
+    """The clean scene; ``head`` goes after its sphere (line 3 on), ``more`` into its group."""
+    first, second, rest = SCENE.format(more=more).split("\n", 2)
+    return write(tmp_path / name, f"{first}\n{second}\n{head}{rest}")
+
+
+def run(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """``python -m raytracer ARGS``; fails the test if it hangs."""
+    return subprocess.run(
+        [sys.executable, "-m", "raytracer", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+    )
+
+
+def assert_clean(stderr: str) -> None:
+    """No traceback and no raw NumPy warning: every problem in the tool's own words."""
+    assert "Traceback" not in stderr, stderr
+    assert "encountered in" not in stderr, stderr
+    assert "RuntimeWarning" not in stderr, stderr
+    assert "Process ForkPoolWorker" not in stderr, stderr
+
+
+def assert_error(done, *, status=1, starts: str | None = None, has: str = "") -> str:
+    """One line on stderr, the exit status, and no traceback."""
+    assert done.returncode == status, done.stderr
+    assert_clean(done.stderr)
+    assert done.stderr.count("\n") == 1, done.stderr
+    if starts is not None:
+        assert done.stderr.startswith(starts), done.stderr
+    assert has in done.stderr, done.stderr
+    return done.stderr
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.rglob("*") if p.name.endswith(".part"))

@@ -219,8 +219,12 @@ TESTS = PACKAGE.parent / "tests"
 # Runtime modules without a test module of their own, each with where it is tested.
 TESTED_ELSEWHERE = {
     "raytracer.cli.frames": "tests/jobs/test_frames.py runs --frames through the command line",
+    "raytracer.cli.options": "every option's range through the command line, in"
+    " tests/cli/test_hostile_inputs.py",
     "raytracer.core.startup": "tests/core/test_interrupts.py interrupts python -m raytracer"
     " while it starts",
+    "raytracer.jobs.cluster_address": "the handshake against loopback servers, in"
+    " tests/cli/test_hostile_inputs.py",
     "raytracer.scene.commands": "read through parse_scene in tests/scene/test_parser.py",
     "raytracer.scene.materials": "read through parse_scene in tests/scene/test_parser.py",
     "raytracer.shapes.axial_kernel": "the cylinder's and the cone's kernel, in"

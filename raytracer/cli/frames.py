@@ -10,7 +10,6 @@ come from :func:`raytracer.jobs.frames.iter_frames` and go to
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -18,25 +17,35 @@ from pathlib import Path
 from raytracer.cli import messages
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
-from raytracer.io.animations import DEFAULT_FPS, FrameWriter, check_output
+from raytracer.io.animations import DEFAULT_FPS, FrameWriter, check_output, check_single_image
 from raytracer.jobs.frames import FrameRange, Loader, frame_times, iter_frames
 
 
 def _frame_range(text: str) -> FrameRange:
+    from raytracer.core import limits
+
+    shown = text if len(text) <= 60 else text[:60] + "..."
     try:
-        return FrameRange.parse(text)
+        frames = FrameRange.parse(text)
     except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
+        raise argparse.ArgumentTypeError(str(error).replace(text, shown)) from None
+    if frames.count > limits.MAX_FRAMES:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {limits.MAX_FRAMES:,} frames, got {frames.count:,}"
+            " (docs/security.md)"
+        )
+    if max(abs(frames.start), abs(frames.stop)) > limits.MAX_MAGNITUDE:
+        raise argparse.ArgumentTypeError(
+            f"frame times must have magnitudes up to {limits.MAX_MAGNITUDE:g}, got '{shown}'"
+        )
+    return frames
 
 
 def _fps(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
-    return value
+    from raytracer.cli import options
+    from raytracer.core import limits
+
+    return options.real(limits.MIN_FPS, limits.MAX_FPS, "frames per second")(text)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -89,26 +98,23 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
 
     frames = args.frames if args.frames is not None else [args.time]
     times = frame_times(frames)
+    if args.frames is None:  # one image: named as a render here names it
+        check_single_image(args.output, settings.size)
     try:
         output = check_output(args.output, len(times), fps=args.fps, size=settings.size)
     except ModuleNotFoundError as error:
         print(f"raytracer: {error}", file=sys.stderr)
         return 1
     names = output.names(len(times))
-    # The frames share a folder and have distinct names: checking the first one checks
-    # the folder, and a collision of the others with the --stats file or an input is
-    # checked by name below.
-    outputs = [("the animation" if len(names) == 1 else "frame 0", names[0])]
+    # Every output (each frame, the --stats file) against the others and the inputs,
+    # before anything renders; the scene's own files are added once it is read.
+    if output.kind == "frames":
+        outputs = [(f"frame {i}", name) for i, name in enumerate(names)]
+    else:
+        outputs = [("the animation" if output.kind in ("gif", "mp4") else "the image", names[0])]
     if args.stats is not None:
         outputs.append(("the --stats file", args.stats))
     check_outputs(outputs, [("the scene file", args.scene)])
-    named = {p.resolve(): i for i, p in enumerate(names)}
-    for label, other in [("the scene file", args.scene), ("the --stats file", args.stats)]:
-        if other is not None and Path(other).resolve() in named:
-            raise ValueError(
-                f"frame {named[Path(other).resolve()]} '{names[named[Path(other).resolve()]]}' "
-                f"is {label} '{other}': refusing to write over it"
-            )
 
     first = []
 

@@ -61,6 +61,11 @@ MAX_INCLUDE_BYTES = 64 * 2**20
 # about 0.8 GB and half a minute to put in a BVH.
 DEFAULT_MAX_PRIMITIVES = 1_000_000
 
+# The most materials the MTL libraries of one scene may define together (Mtllib). Each
+# takes about 2 kB while the scene is read, so 200 MB at most; a 60 MiB library of
+# millions would take gigabytes. The students' largest library has a few hundred.
+MAX_MATERIALS = 100_000
+
 # What --safe allows (docs/security.md): the render settings a server may pass on
 # from a submission are capped too, and every render gets a time limit unless
 # --time-limit gives another.
@@ -68,6 +73,23 @@ SAFE_MAX_PIXELS = 4096 * 4096
 SAFE_MAX_SPP = 64  # samples per pixel, and light samples per area light
 SAFE_MAX_DEPTH = 16
 SAFE_TIME_LIMIT = 600.0  # seconds
+
+# The ranges of the command line's numbers (raytracer/cli/options.py, docs/security.md).
+# A pixel's samples are traced in one tile, and an area light's samples of a point
+# in one block: 2**20 of either take about 200 MB.
+MAX_SIDE = 1_000_000  # pixels a side of --size; the pixels must also fit in memory
+MAX_SPP = 2**20  # --spp, a 1024 x 1024 grid
+MAX_LIGHT_SAMPLES = 2**20  # --light-samples
+MAX_DEPTH = 1000  # --depth; 0.9**1000 is 2e-46 of a mirror's light
+MAX_SEED = 2**64 - 1  # --seed: the jitter's 64-bit key
+MAX_TIME_LIMIT = 1e7  # --time-limit in seconds (116 days); the interval timer's range
+MAX_MEMORY_MB = 2**20  # --memory in MiB (1 TiB)
+MAX_PRIMITIVES_OPTION = 10**9  # --max-primitives
+MAX_FRAMES = 100_000  # the N of --frames A:B:N: over an hour at 24 frames a second
+SAFE_MAX_FRAMES = 1_000  # with --safe
+MIN_FPS, MAX_FPS = 0.01, 1000.0  # --fps
+# A GIF keeps each frame's delay in hundredths of a second: at most 100 frames a second.
+GIF_MAX_FPS = 100.0
 
 # Bytes a pixel of the image needs while it is rendered: three float64 channels.
 BYTES_PER_PIXEL = 24

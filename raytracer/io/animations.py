@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
+import struct
 import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -34,7 +36,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.io.framenames import FIELD, frame_name, has_frame_field
-from raytracer.io.images import check_output_path, to_8bit, write_image
+from raytracer.io.images import check_output_path, check_sides, to_8bit, write_image
+from raytracer.io.outputs import staging_prefix
 
 
 class NumberedImage(Protocol):
@@ -114,13 +117,15 @@ def check_output(
     if FIELD.search(str(path.parent)):
         raise ValueError(f"the frame field must be in the file name, not the folder: '{path}'")
     if has_frame_field(path):
+        _check_frame_widths(path)
         try:
             names = {p.name for p in Output(path, "frames").names(count)}
-        except ValueError as error:
+        except (ValueError, TypeError) as error:
             raise ValueError(f"bad frame field in '{path.name}': {error}") from None
+        _check_frame_names(path, names)
         if len(names) < count:
             raise ValueError(f"the frame field of '{path.name}' gives two frames the same name")
-        check_output_path(path.with_name(frame_name(path.name, 0)))
+        check_output_path(path.with_name(frame_name(path.name, 0)), size)
         return Output(path, "frames", fps)
     if suffix in ANIMATIONS:
         folder = path.parent if str(path.parent) else Path(".")
@@ -128,6 +133,8 @@ def check_output(
             raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
         if path.is_dir():
             raise ValueError(f"cannot write '{path}': it is a folder")
+        if suffix == ".gif":
+            _check_gif(path, count, fps, size)
         if suffix == ".mp4":
             _require_ffmpeg()
             if size is not None and (size[0] % 2 or size[1] % 2):
@@ -137,13 +144,89 @@ def check_output(
                 )
         return Output(path, suffix[1:], fps)
     if count == 1:
-        check_output_path(path)
+        check_output_path(path, size)
         return Output(path, "image", fps)
     raise ValueError(
         f"'{path}' holds one image but there are {count} frames: name the frames with a "
         f"field ('{path.stem}_{{frame}}{path.suffix or '.png'}' or "
         f"'{path.stem}_%04d{path.suffix or '.png'}') or write one animation (.gif, .mp4)"
     )
+
+
+def _check_frame_widths(path: Path) -> None:
+    """Refuse a field wider than a file name (``{frame:>999999999}`` would fill memory)."""
+    from raytracer.io.outputs import NAME_MAX
+
+    for match in FIELD.finditer(path.name):
+        spec = match["spec"] or match["width"] or ""
+        if any(len(d) > 3 or int(d) > NAME_MAX for d in re.findall(r"\d+", spec)):
+            raise ValueError(
+                f"bad frame field in '{path.name}': '{match[0]}' is wider than the {NAME_MAX}"
+                " bytes a file name may have; use {frame} or {frame:03d}"
+            )
+
+
+def _check_frame_names(path: Path, names: Iterable[str]) -> None:
+    """Every name a frame field gives is one a file can have: printable, short enough."""
+    from raytracer.io.outputs import NAME_MAX
+
+    for name in names:
+        if not name.isprintable() or "/" in name:
+            shown = name.encode("unicode_escape").decode("ascii")
+            raise ValueError(
+                f"bad frame field in '{path.name}': it gives the name '{shown}', which is not a"
+                " file name; use {frame} or {frame:03d}"
+            )
+        if len(os.fsencode(name)) > NAME_MAX:
+            raise ValueError(
+                f"bad frame field in '{path.name}': it gives names of more than {NAME_MAX} bytes,"
+                " longer than a file name may be; shorten the name"
+            )
+
+
+def check_single_image(path: str | Path, size: tuple[int, int] | None = None) -> str:
+    """The one rule for an image without ``--frames``, in every mode: its format.
+
+    The name is written as it is, in one of the image formats; a frame field or
+    an animation's extension asks for ``--frames``.
+
+    Raises
+    ------
+    ValueError
+        A name with a frame field, a ``.gif`` or ``.mp4``, or one
+        :func:`~raytracer.io.images.check_output_path` refuses.
+    """
+    path = Path(path)
+    if has_frame_field(path) or path.suffix.lower() in ANIMATIONS:
+        raise ValueError(
+            f"'{path}' names frames or an animation, but without --frames there is one image:"
+            " give --frames A:B:N, or name one image (.png, .jpg, .ppm, .npy)"
+        )
+    return check_output_path(path, size)
+
+
+def _check_gif(path: Path, count: int, fps: float, size: tuple[int, int] | None) -> None:
+    """A GIF's limits, before rendering: its delays, its sides, the frames it keeps."""
+    from raytracer.core.limits import GIF_MAX_FPS, IMAGE_MEMORY_SHARE, human_bytes, physical_memory
+
+    if fps > GIF_MAX_FPS:
+        raise ValueError(
+            f"cannot write '{path}': a GIF keeps delays in hundredths of a second, so at most"
+            f" {GIF_MAX_FPS:g} frames a second, and --fps is {fps:g}; lower --fps or write .mp4"
+        )
+    if size is None:
+        return
+    check_sides(path, "GIF", size)
+    # Every frame is kept, 8-bit, until the GIF is encoded at the end.
+    need = 3 * size[0] * size[1] * count
+    memory = physical_memory()
+    if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
+        raise ValueError(
+            f"cannot write '{path}': a GIF of {count:,} frames of {size[0]}x{size[1]} keeps"
+            f" {human_bytes(need)} of frames until it is encoded, more than half of this"
+            f" machine's {human_bytes(memory)}; fewer --frames, a smaller --size, or numbered"
+            " images (out_{frame}.png)"
+        )
 
 
 def _require_ffmpeg():
@@ -221,7 +304,9 @@ class FrameWriter:
             ffmpeg = _require_ffmpeg()
             folder = self.output.path.parent if str(self.output.path.parent) else Path(".")
             fd, name = tempfile.mkstemp(
-                prefix=f".{self.output.path.name}.", suffix=".ffmpeg.part", dir=folder
+                prefix=staging_prefix(self.output.path.name, ".ffmpeg.part"),
+                suffix=".ffmpeg.part",
+                dir=folder,
             )
             os.close(fd)
             self._video_file = Path(name)
@@ -240,7 +325,10 @@ class FrameWriter:
                 ffmpeg_log_level="error",
             )
             self._video.send(None)
-        self._video.send(rgb)
+        try:
+            self._video.send(rgb)
+        except (OSError, RuntimeError, ValueError) as error:  # ffmpeg's own refusal
+            raise ValueError(f"cannot write '{self.output.path}': ffmpeg says {error}") from None
 
     def _close_video(self) -> None:
         if self._video is not None:
@@ -267,13 +355,18 @@ class FrameWriter:
 
             with self._staged.open(self.output.path) as f:
                 # Pillow takes the delay in milliseconds; GIF keeps hundredths of a second.
-                iio.imwrite(
-                    f,
-                    np.stack(self._frames),
-                    extension=".gif",
-                    duration=1000 / self.output.fps,
-                    loop=0,
-                )
+                try:
+                    iio.imwrite(
+                        f,
+                        np.stack(self._frames),
+                        extension=".gif",
+                        duration=1000 / self.output.fps,
+                        loop=0,
+                    )
+                except (OSError, ValueError, TypeError, OverflowError, struct.error) as error:
+                    raise ValueError(
+                        f"cannot write '{self.output.path}': the GIF encoder says {error}"
+                    ) from None
         elif self.output.kind == "mp4":
             self._close_video()
             with self._staged.open(self.output.path) as f, open(self._video_file, "rb") as video:

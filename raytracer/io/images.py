@@ -8,6 +8,7 @@ never leaves a half-written file and never clobbers an existing one.
 
 from __future__ import annotations
 
+import os
 import struct
 import warnings
 import zlib
@@ -17,9 +18,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.core.errors import RenderWarning
-from raytracer.io.outputs import Outputs
+from raytracer.io.files import short_name
+from raytracer.io.outputs import NAME_MAX, Outputs
 
 FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
+# The widest and tallest image each format holds (PNG and PPM: more than --size allows).
+# JPEG's is libjpeg's JPEG_MAX_DIMENSION; a GIF's sides are 16-bit numbers.
+MAX_SIDES = {"JPEG": 65_500, "GIF": 65_535}
 
 
 def to_8bit(image: NDArray) -> NDArray:
@@ -36,22 +41,40 @@ def to_8bit(image: NDArray) -> NDArray:
     return np.rint(clipped * 255.0).astype(np.uint8)
 
 
-def check_output_path(path: str | Path) -> str:
+def check_output_path(path: str | Path, size: tuple[int, int] | None = None) -> str:
     """The format for ``path``; ValueError if the extension or the folder is wrong.
 
-    Called before rendering, so that a typo costs nothing.
+    Called before rendering, so that a typo costs nothing; with ``size``
+    (``(width, height)``), an image too wide or tall for the format is refused too.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
         known = ", ".join(sorted(FORMATS))
         raise ValueError(f"cannot tell the image format of '{path}': use one of {known}")
+    name_bytes = len(os.fsencode(path.name))
+    if name_bytes > NAME_MAX:
+        raise ValueError(
+            f"cannot write '{short_name(str(path))}': its name is {name_bytes:,} bytes long, and"
+            f" a file name may have at most {NAME_MAX}"
+        )
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
     if path.is_dir():
         raise ValueError(f"cannot write '{path}': it is a folder")
+    check_sides(path, FORMATS[suffix], size)
     return FORMATS[suffix]
+
+
+def check_sides(path: str | Path, fmt: str, size: tuple[int, int] | None) -> None:
+    """ValueError, naming --size, if ``fmt`` cannot hold an image of ``size`` (None: any)."""
+    most = MAX_SIDES.get(fmt)
+    if size is not None and most is not None and max(size) > most:
+        raise ValueError(
+            f"cannot write '{path}': a {fmt} image is at most {most:,} pixels wide and tall,"
+            f" and --size is {size[0]}x{size[1]}; choose a smaller --size or write a .png"
+        )
 
 
 def prepare_writer(path: str | Path) -> None:
@@ -99,7 +122,10 @@ def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = N
         else:
             import imageio.v3 as iio  # only for JPEG, which needs an encoder
 
-            iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+            try:
+                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
+            except (OSError, ValueError, TypeError) as error:  # the encoder's own refusal
+                raise ValueError(f"cannot write '{path}': the encoder says {error}") from None
 
 
 def png_bytes(rgb: NDArray) -> bytes:

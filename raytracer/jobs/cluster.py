@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
 from raytracer.integrator.camera import Tile
+from raytracer.jobs.cluster_address import ClusterError
 
 #: Seconds to wait for a scheduler to answer, and for it to have a worker.
 CONNECT_TIMEOUT = 10.0
@@ -63,10 +64,6 @@ MAX_RESCATTERS = 3
 MAX_FRAMES_IN_FLIGHT = 8
 
 INSTALL = "pip install 'raytracer[cluster]'"
-
-
-class ClusterError(RuntimeError):
-    """Rendering on a Dask cluster cannot start or go on (the message says why and what to do)."""
 
 
 def require_distributed():
@@ -123,8 +120,20 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
             )
         client = distributed.Client(cluster, timeout=timeout)
     else:
+        # The address's form and a bounded handshake first (raytracer/jobs/cluster_address.py):
+        # Dask's client may wait forever on a silent server, or allocate what garbage asks.
+        from raytracer.jobs.cluster_address import AddressError, parse_address, probe
+
         try:
-            client = distributed.Client(address, timeout=timeout)
+            parsed = parse_address(address)
+        except AddressError as error:
+            raise ClusterError(str(error)) from None
+        started = time.monotonic()
+        if parsed.scheme == "tcp":
+            probe(parsed, timeout)
+        left = max(1.0, timeout - (time.monotonic() - started))
+        try:
+            client = distributed.Client(parsed.url, timeout=left)
         except Exception as error:  # OSError, or garbage from a server that is not Dask
             raise ClusterError(
                 f"cannot reach a Dask scheduler at {address} within {timeout:g} s "
