@@ -104,6 +104,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scene", type=Path, help="the scene file (.scd)")
     p.add_argument("output", type=Path, help="the image to write (.png, .jpg, .ppm or .npy)")
+    add_render_options(p)
+    from raytracer.cli_frames import add_arguments  # --frames, --fps, --scheduler
+
+    add_arguments(p)
+    return p
+
+
+def add_render_options(p: argparse.ArgumentParser) -> None:
+    """The options of a render, after the positional arguments.
+
+    Shared with ``python -m raytracer.explain``, so that the pixel it explains is
+    the one a render with the same options writes.
+    """
     p.add_argument(
         "--size",
         type=_size,
@@ -247,10 +260,6 @@ def build_parser() -> argparse.ArgumentParser:
         "no '..', no links out of them), and cap pixels, samples, depth and time; "
         "see docs/security.md",
     )
-    from raytracer.cli_frames import add_arguments  # --frames, --fps, --scheduler
-
-    add_arguments(p)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -261,8 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    _check_arguments(parser, args)
-    warnings.showwarning = _show_warning
+    check_arguments(parser, args)
+    warnings.showwarning = show_warning
     warnings.simplefilter("default", SceneWarning)
     warnings.simplefilter("default", RenderWarning)
     _numeric["reported"] = False
@@ -286,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     return EXIT_ERROR
 
 
-def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+def check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Usage errors the argument types cannot see alone: folders, and --safe's caps."""
     for folder in args.include_path:
         if not folder.is_dir():
@@ -347,7 +356,7 @@ def _render(args: argparse.Namespace) -> int:
         safe=args.safe,
     )
     if scene.dialect_note:
-        print(_note(scene.dialect_note), file=sys.stderr)
+        print(note(scene.dialect_note), file=sys.stderr)
     if scene.inputs:
         check_outputs(outputs, inputs + [("a file the scene reads", p) for p in scene.inputs])
     world = flatten(scene, smooth=args.smooth, max_primitives=args.max_primitives)
@@ -449,7 +458,7 @@ _NUMERIC = re.compile(r"(overflow|invalid value|divide by zero|underflow) encoun
 _numeric = {"reported": False}
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Print warnings compiler-style: ``file:line:col: warning: message``."""
     text = str(message)
     if issubclass(category, RuntimeWarning) and _NUMERIC.search(text):
@@ -469,7 +478,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(text, file=sys.stderr if file is None else file)
 
 
-def _note(text: str) -> str:
+def note(text: str) -> str:
     """``file:line:col: note: message``, compiler-style, for a located remark."""
     match = _LOCATED.match(text)
     return f"{match['where']}: note: {match['message']}" if match else f"raytracer: note: {text}"

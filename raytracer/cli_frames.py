@@ -117,9 +117,9 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
             first.append(scene)
             note = getattr(scene, "dialect_note", "")
             if note:
-                from raytracer.cli import _note
+                from raytracer.cli import note as located_note
 
-                print(_note(note), file=sys.stderr)
+                print(located_note(note), file=sys.stderr)
             found = [("a file the scene reads", p) for p in getattr(scene, "inputs", ())]
             if found:
                 check_outputs(outputs, [("the scene file", args.scene), *found])

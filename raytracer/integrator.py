@@ -47,6 +47,7 @@ def render_tile(
     *,
     terms: bool = False,
     stats: Stats | None = None,
+    recorder=None,
 ) -> dict[str, NDArray]:
     """Render one tile.
 
@@ -64,6 +65,10 @@ def render_tile(
         Also return the per-term images (:data:`TERMS`), which sum to the beauty.
     stats : Stats or None
         Counters to add this tile's rays and times to.
+    recorder : object or None
+        Told what every pass finds (:class:`raytracer.explain.record.Recorder`:
+        the ray tree of a pixel); None, the default, records nothing. The
+        images are the same either way.
 
     Returns
     -------
@@ -91,6 +96,8 @@ def render_tile(
     rays = RayBatch(origin, direction, 0.0, np.inf, np.ones(n_samples), sample, depth=0)
     if terms:
         rays = replace(rays, branch=np.zeros(n_samples, dtype=np.int8))
+    if recorder is not None:
+        rays = replace(rays, parent=np.full(n_samples, -1), via=np.zeros(n_samples, np.int8))
     # A viewport point at the eye gives no direction: such a ray sees nothing.
     pointless = ~direction.any(axis=0)
     if pointless.any():
@@ -100,6 +107,8 @@ def render_tile(
         # ---- Nearest hits; rays that escape are done (black) ----
         with stats.timer("closest"):
             hits = aggregate.intersect_closest(rays)
+            if recorder is not None:
+                recorder.bounce(rays, hits)
             found = np.flatnonzero(hits.prim >= 0)
             rays, hits = rays.take(found), hits.take(found)
         if not found.size:
@@ -107,7 +116,9 @@ def render_tile(
         with stats.timer("surface"):
             at = aggregate.surface(rays, hits)
         # ---- Local shading, with a shadow ray per hit and light ----
-        ambient, diffuse, specular = _shade(world, aggregate, plan, settings, at, stats)
+        ambient, diffuse, specular = _shade(world, aggregate, plan, settings, at, stats, recorder)
+        if recorder is not None:
+            recorder.shaded(ambient, diffuse, specular)
         with stats.timer("accumulate"):
             weight = rays.throughput
             if not terms:
@@ -152,6 +163,7 @@ def _shade(
     settings: RenderSettings,
     at: SurfaceHits,
     stats: Stats,
+    recorder=None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
     m = world.materials
@@ -161,6 +173,8 @@ def _shade(
         # Textured materials take C from their image at each hit (docs/textures.md).
         with stats.timer("texture"):
             color = world.textures.colors(world, at, color)
+    if recorder is not None:
+        recorder.surface(at, color)
     zeros = np.zeros_like(at.point, dtype=np.float64)
     ambient, diffuse, specular = zeros, zeros.copy(), zeros.copy()
     if plan.ambient:
@@ -173,7 +187,7 @@ def _shade(
     # Only hits that some light term can brighten get shadow rays.
     shadeable = (m.ml[mat] > 0) | (m.ms[mat] > 0)
     terms = (diffuse, specular)
-    for kind, light in _lights_seen_from(world, plan, settings, at, stats):
+    for kind, index, light in _lights_seen_from(world, plan, settings, at, stats):
         # Each entry of ``light`` is a hit, or for an area light a (sample, hit)
         # pair of a block of hits: every sample seen from every hit of the block.
         block = light.block
@@ -189,13 +203,15 @@ def _shade(
             # The exhaustive plan (for measuring the plan) traces every shadow ray
             # but adds only what the rule above would have let through.
             lit = np.arange(len(cos_nl)) if plan.exhaustive else np.flatnonzero(contributes)
+        if recorder is not None:
+            recorder.light(kind, index, light, cos_nl)
         if not lit.size:
             continue
         with stats.timer("shadow"):
             traced, seen = lit, None
             if block is not None and not plan.exhaustive:
                 traced, seen = _penumbra(aggregate, plan, m, at, light, lit)
-            visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced)
+            visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced, recorder)
             if seen is not None and seen.size:
                 # Pairs are shaded by index (_add_area_light): no need to sort.
                 visible = np.concatenate([seen, visible])
@@ -208,16 +224,23 @@ def _shade(
             keep = contributes[visible]
             visible = visible[keep]
             passed = None if passed is None else passed[keep]
+        if recorder is not None:
+            recorder.visible(visible, passed)
         if not visible.size:
             continue
         with stats.timer("shade"):
+            # A recorder takes this light's terms apart, then adds them to the sums
+            # (x + 0 = x: the sums come out the same).
+            into = terms if recorder is None else recorder.fresh(terms)
             if block is not None:
-                _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms)
-                continue
-            intensity = _columns(light.intensity, visible)
-            if passed is not None:
-                intensity = intensity * passed
-            _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms)
+                _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, into)
+            else:
+                intensity = _columns(light.intensity, visible)
+                if passed is not None:
+                    intensity = intensity * passed
+                _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, into)
+            if recorder is not None:
+                recorder.terms(into, terms)
     return ambient, diffuse, specular
 
 
@@ -228,7 +251,7 @@ PAIR_BLOCK = 1 << 17
 
 
 def _lights_seen_from(world, plan, settings, at, stats):
-    """Each light of the plan as a :class:`~raytracer.lights.LightSample`, with its kind.
+    """Each light of the plan as a :class:`~raytracer.lights.LightSample`, with its kind and index.
 
     An area light of side 0, or sampled by one point, is exactly a point light at
     its centre (docs/contract.md section 8) and costs what one costs. Other area
@@ -236,7 +259,11 @@ def _lights_seen_from(world, plan, settings, at, stats):
     """
     L = world.lights
     for i in plan.directional:
-        yield "directional", lights.directional(L.directional_direction[i], L.directional_color[i])
+        yield (
+            "directional",
+            i,
+            lights.directional(L.directional_direction[i], L.directional_color[i]),
+        )
     for i in plan.point:
         with stats.timer("shade"):
             light = lights.point(
@@ -246,7 +273,7 @@ def _lights_seen_from(world, plan, settings, at, stats):
                 L.point_deaddistance[i],
                 at.point,
             )
-        yield "point", light
+        yield "point", i, light
     for i in plan.spot:
         # A point light whose intensity carries the cone factor; its shadow rays are
         # a point light's (from the light, same accelerators and light buffers).
@@ -260,7 +287,7 @@ def _lights_seen_from(world, plan, settings, at, stats):
                 L.spot_exponent[i],
                 at.point,
             )
-        yield "spot", light
+        yield "spot", i, light
     n = settings.light_samples
     for i in plan.area:
         position, u, v = L.area_position[i], L.area_u[i], L.area_v[i]
@@ -268,7 +295,7 @@ def _lights_seen_from(world, plan, settings, at, stats):
         if n == 1 or not (u.any() or v.any()):
             with stats.timer("shade"):
                 light = lights.point(position, color, falloff, dead, at.point)
-            yield "area", light
+            yield "area", i, light
             continue
         step = max(1, PAIR_BLOCK // n)
         for start in range(0, at.size, step):
@@ -277,7 +304,7 @@ def _lights_seen_from(world, plan, settings, at, stats):
             with stats.timer("shade"):
                 jitter = _area_jitter(settings.seed, i, points, n) if settings.jitter else None
                 light = lights.area(position, u, v, color, falloff, dead, points, n, jitter, block)
-            yield "area", light
+            yield "area", i, light
 
 
 def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArray:
@@ -295,7 +322,7 @@ def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArra
     return np.stack(offsets).reshape(2, samples, m)
 
 
-def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
+def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray, recorder=None):
     """Which entries ``lit`` of a light see it, and how much of it passes (None: all).
 
     Returns
@@ -309,6 +336,8 @@ def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
     if not lit.size:
         return lit, None if not plan.transparent_shadows else np.ones(0)
     shadow = _shadow_rays(at, light, lit)
+    if recorder is not None:
+        recorder.shadow_rays(shadow, lit)
     if plan.transparent_shadows:
         passed = aggregate.transmittance(shadow, m.mt)
         through = passed > 0
@@ -510,6 +539,8 @@ def _children(rays, at, keep, direction, weight, kind, *, same_side: bool) -> Ra
         sample=pick(rays.sample, keep),
         depth=rays.depth + 1,
         branch=_branch(rays, keep, kind),
+        parent=None if rays.parent is None else keep,
+        via=None if rays.parent is None else np.full(len(keep), kind, dtype=np.int8),
     )
 
 

@@ -116,12 +116,21 @@ class RayBatch(Rays):
         Which term of :data:`raytracer.integrator.TERMS` what the ray finds adds
         to (:data:`REFLECTION` or :data:`REFRACTION`, by its first bounce), when
         the per-term images are asked for; None otherwise.
+    parent : (N,) intp or None
+        For a recorder (:mod:`raytracer.explain`): the index of the hit each ray
+        left, among the previous bounce's hits (-1 for camera rays); None when
+        nothing records.
+    via : (N,) int8 or None
+        With ``parent``: :data:`REFLECTION` or :data:`REFRACTION`, how the ray
+        left that hit (0 for camera rays).
     """
 
     throughput: NDArray = None  # type: ignore[assignment]
     sample: NDArray = None  # type: ignore[assignment]
     depth: int = 0
     branch: NDArray | None = None
+    parent: NDArray | None = None
+    via: NDArray | None = None
 
     def take(self, keep: NDArray) -> RayBatch:
         """The rays at increasing indices ``keep``, with their state."""
@@ -131,6 +140,8 @@ class RayBatch(Rays):
             throughput=pick(self.throughput, keep),
             sample=pick(self.sample, keep),
             branch=None if self.branch is None else pick(self.branch, keep),
+            parent=None if self.parent is None else pick(self.parent, keep),
+            via=None if self.via is None else pick(self.via, keep),
         )
 
     @staticmethod
@@ -159,6 +170,8 @@ class RayBatch(Rays):
             sample=np.concatenate([first.sample, second.sample]),
             depth=first.depth,
             branch=None if first.branch is None else np.concatenate([first.branch, second.branch]),
+            parent=None if first.parent is None else np.concatenate([first.parent, second.parent]),
+            via=None if first.via is None else np.concatenate([first.via, second.via]),
         )
 
 

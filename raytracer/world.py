@@ -27,6 +27,7 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer import transforms
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
+from raytracer.placement import Placement
 from raytracer.scene import model
 from raytracer.shapes import registry
 from raytracer.shapes.base import ShapeSet
@@ -149,6 +150,9 @@ class World:
     textures : TextureTable or None
         The images of textured materials (:mod:`raytracer.textures`); None when
         no material has one.
+    placement : Placement or None
+        Which instance of the scene file placed each primitive and light
+        (:mod:`raytracer.placement`), for naming them; None when not known.
     """
 
     shapes: tuple[ShapeSet, ...]
@@ -157,6 +161,7 @@ class World:
     camera: CameraRig
     source: str = "<scene>"
     textures: TextureTable | None = None
+    placement: Placement | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -246,6 +251,8 @@ class _Collector:
     # primitives placed up to and including each (to name the instance that
     # put a given primitive out of range).
     placed: dict[str, tuple[list[int], list[model.Instance]]] = field(default_factory=dict)
+    # The instance of each light, per kind, in the order of the LightSet's rows.
+    lights_placed: dict[model.LightKind, list[model.Instance]] = field(default_factory=dict)
 
 
 def _texture_table(materials: list) -> TextureTable | None:
@@ -316,6 +323,7 @@ def flatten(
         camera=out.camera,
         source=str(scene.path),
         textures=_texture_table(materials),
+        placement=Placement.of(out.placed, out.lights_placed),
     )
 
 
@@ -407,6 +415,7 @@ def _walk(out: _Collector, group: model.Group, parent: NDArray) -> None:
                 reach = np.abs(m[:3, 3]) + 0.5 * target.size * np.abs(m[:3, :3]).sum(axis=1)
                 _check_reach(inst, float(reach.max()), "area light")
             _add_light(out, target, inst, m)
+            out.lights_placed.setdefault(target.kind, []).append(inst)
         elif isinstance(target, model.Camera):
             _check_in_range(inst, m, "camera")
             _check_invertible(inst, m, "camera")

@@ -1,0 +1,105 @@
+"""``explain(scene, pixel)``: render one pixel with a recorder, and return its ray tree.
+
+The pixel is rendered by the renderer's own integrator
+(:func:`raytracer.integrator.render_tile`) as a tile of that one pixel, from the
+same job a render prepares (:func:`raytracer.render.prepare_job`: the world in
+the render's dtype, its effects plan, its aggregate). That gives the value a
+whole render writes for the pixel, because nothing a tile computes depends on
+the other pixels of the tile:
+
+* the camera rays of a pixel are a function of its place in the image
+  (:func:`raytracer.camera.camera_rays`: ``u`` and ``v`` from the tile's offset
+  plus the sample's place in the pixel; with ``--jitter`` the offsets are drawn
+  from the seed and the sample's flat index among all the image's samples);
+* an area light's jitter is drawn from the shading point's coordinates, the
+  light and the sample (:func:`raytracer.integrator.render_tile`'s
+  ``_area_jitter``), not from its place in a tile;
+* every other pass is element-wise over rays; tiles exist for memory and
+  parallel work, and the renderer promises the same image for any tiling
+  (any number of workers).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from raytracer import film
+from raytracer.camera import Tile
+from raytracer.explain.record import Recorder
+from raytracer.explain.tree import PixelTree
+from raytracer.integrator import render_tile
+from raytracer.render import prepare_job
+from raytracer.scene.model import Scene
+from raytracer.settings import RenderSettings
+from raytracer.world import World
+
+
+def explain(
+    scene: Scene | World | str | Path,
+    pixel: tuple[int, int],
+    settings: RenderSettings | None = None,
+    **options: Any,
+) -> PixelTree:
+    """The ray tree of one pixel, as a render with the same settings computes it.
+
+    Parameters
+    ----------
+    scene : Scene, World, str or Path
+        As for :func:`raytracer.render` (a path is read with the defaults; read
+        it yourself, or pass a World, for other options such as ``smooth``).
+    pixel : (int, int)
+        ``(x, y)``: column and row, from the top left, as in the image file.
+    settings : RenderSettings or None
+        The render's settings (None: the defaults).
+    **options
+        Fields of :class:`~raytracer.settings.RenderSettings` to change (``size``,
+        ``spp``, ``depth``, ``light_samples``, ``jitter``, ``seed``, ``dtype``,
+        ``transmission``...).
+
+    Returns
+    -------
+    PixelTree
+
+    Raises
+    ------
+    ValueError
+        A pixel outside the image.
+
+    Examples
+    --------
+    >>> from raytracer.scene import parse_scene
+    >>> scene = parse_scene('''(Material m (color 1 0 0) (ma 0.5))
+    ...   (Sphere s (material m)) (Light a (type 0) (color 1 1 1)) (Camera c)
+    ...   (G g (I c1 c) (I a1 a) (I s1 s (T 0 0 5))) (Render g)''')
+    >>> tree = explain(scene, (4, 4), size=(8, 8), spp=1)
+    >>> tree.samples[0].hit.name, tree.color.tolist(), tree.rgb8.tolist()
+    ('s1', [0.5, 0.0, 0.0], [128, 0, 0])
+    """
+    settings = RenderSettings.of(settings, **options)
+    x, y = (int(v) for v in pixel)
+    if not (0 <= x < settings.width and 0 <= y < settings.height):
+        raise ValueError(
+            f"pixel {x},{y} is outside the {settings.width}x{settings.height} image "
+            f"(x from 0 to {settings.width - 1}, y from 0 to {settings.height - 1})"
+        )
+    job = prepare_job(scene, settings)
+    recorder = Recorder(job.world, job.aggregate)
+    tile = Tile(x, y, 1, 1)
+    images = render_tile(job.world, job.aggregate, job.plan, settings, tile, recorder=recorder)
+    color = images["beauty"][0, 0]
+    return PixelTree(
+        pixel=(x, y),
+        samples=recorder.samples(settings.spp),
+        color=color,
+        rgb8=film.to_8bit(color),
+        spp=settings.spp,
+        depth=job.plan.depth,
+    )
+
+
+def sample_position(tree: PixelTree, sample: int) -> tuple[int, int]:
+    """``(i, j)``: a sample's column and row in its pixel's ``k x k`` grid."""
+    k = math.isqrt(tree.spp)
+    return sample % k, sample // k

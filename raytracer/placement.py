@@ -1,0 +1,86 @@
+"""Which command of the scene file put each primitive and each light into the world.
+
+The flattener (:func:`raytracer.world.flatten`) places primitives kind by kind,
+instance by instance, in file order; a :class:`Placement` keeps, per kind, the
+instances placed and how many primitives each added, so that a global primitive
+id (what a nearest-hit query returns) can be turned back into the instance that
+made it, and the ``file:line:col`` of its ``(I ...)`` command. Lights are kept
+the same way, one instance per row of the world's :class:`~raytracer.world.LightSet`.
+
+It serves messages about one primitive (:mod:`raytracer.explain` names what a ray
+hit); nothing in the renderer's passes reads it.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from raytracer.scene import model
+
+# The World's light kinds by the name the integrator gives their passes.
+LIGHT_KINDS = {
+    "directional": model.LightKind.DIRECTIONAL,
+    "point": model.LightKind.POINT,
+    "area": model.LightKind.AREA,
+    "spot": model.LightKind.SPOT,
+}
+
+
+@dataclass(frozen=True)
+class Placement:
+    """The instances that placed a world's primitives and lights.
+
+    Attributes
+    ----------
+    primitives : dict of str to (tuple of int, tuple of Instance)
+        Per primitive kind (``"sphere"``, ``"triangle"``, ...): the number of
+        primitives placed up to and including each instance, and the instances,
+        in the order the kind's primitives are numbered.
+    lights : dict of LightKind to tuple of Instance
+        Per light kind, the instance of each light, in the LightSet's row order.
+    """
+
+    primitives: Mapping[str, tuple[tuple[int, ...], tuple[model.Instance, ...]]]
+    lights: Mapping[model.LightKind, tuple[model.Instance, ...]]
+
+    @classmethod
+    def of(
+        cls,
+        primitives: Mapping[str, tuple[Sequence[int], Sequence[model.Instance]]],
+        lights: Mapping[model.LightKind, Sequence[model.Instance]],
+    ) -> Placement:
+        """A placement from the flattener's lists (copied into tuples)."""
+        return cls(
+            {kind: (tuple(ends), tuple(insts)) for kind, (ends, insts) in primitives.items()},
+            {kind: tuple(insts) for kind, insts in lights.items()},
+        )
+
+    def primitive(self, kind: str, index: int) -> tuple[model.Instance, int] | None:
+        """The instance that placed primitive ``index`` of ``kind``, and its index in it.
+
+        Parameters
+        ----------
+        kind : str
+            The primitive kind (:attr:`raytracer.shapes.base.ShapeSet.kind`).
+        index : int
+            The primitive's index among that kind's (its global id minus the
+            kind's first id, :meth:`raytracer.world.World.first_ids`).
+
+        Returns
+        -------
+        (Instance, int) or None
+            The instance, and which of its primitives it is (a mesh's triangle
+            number; 0 for a sphere); None if unknown.
+        """
+        ends, insts = self.primitives.get(kind, ((), ()))
+        at = bisect.bisect_right(ends, index)
+        if at >= len(insts):
+            return None
+        return insts[at], index - (ends[at - 1] if at else 0)
+
+    def light(self, kind: str, index: int) -> model.Instance | None:
+        """The instance of light ``index`` of a kind (``"point"``, ``"area"``, ...)."""
+        insts = self.lights.get(LIGHT_KINDS[kind], ())
+        return insts[index] if 0 <= index < len(insts) else None
