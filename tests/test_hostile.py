@@ -562,7 +562,7 @@ def test_a_floating_point_warning_that_gets_through_is_one_sentence(capsys):
 
     cli._numeric["reported"] = False
     for _ in range(3):
-        cli._show_warning(RuntimeWarning("overflow encountered in multiply"), RuntimeWarning, "", 0)
+        cli.show_warning(RuntimeWarning("overflow encountered in multiply"), RuntimeWarning, "", 0)
     err = capsys.readouterr().err
     assert err == (
         "raytracer: warning: floating-point trouble while rendering (overflow encountered in"

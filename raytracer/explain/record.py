@@ -144,8 +144,6 @@ class Recorder:
             term = self._terms[int(self._hit_of[e]) - first]
             s = int(self._sample_of[e])
             term.passed[s] = 1.0 if passed is None else float(passed[k])
-            if term.passed[s] == 1.0:
-                term.blocker[s] = None  # a transparent surface in the way that lets all through
 
     def fresh(self, terms: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
         """Zeroed arrays like the integrator's ``(diffuse, specular)`` sums."""

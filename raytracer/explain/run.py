@@ -21,9 +21,10 @@ the other pixels of the tile:
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from raytracer import film
 from raytracer.camera import Tile
@@ -96,10 +97,5 @@ def explain(
         rgb8=film.to_8bit(color),
         spp=settings.spp,
         depth=job.plan.depth,
+        ambient_light=job.world.lights.ambient.astype(np.float64),
     )
-
-
-def sample_position(tree: PixelTree, sample: int) -> tuple[int, int]:
-    """``(i, j)``: a sample's column and row in its pixel's ``k x k`` grid."""
-    k = math.isqrt(tree.spp)
-    return sample % k, sample // k

@@ -233,7 +233,9 @@ class PixelTree:
     rgb8 : (3,) uint8
         Its 8-bit value, as the ``.png`` output holds it.
     spp, depth : int
-        The render settings that made the tree.
+        The render settings that made the tree (the depth the plan uses).
+    ambient_light : (3,) float64
+        A, the sum of the scene's ambient lights.
     """
 
     pixel: tuple[int, int]
@@ -242,6 +244,7 @@ class PixelTree:
     rgb8: NDArray
     spp: int = 1
     depth: int = 0
+    ambient_light: NDArray = field(default_factory=lambda: BLACK)
 
     def mean_of_samples(self) -> NDArray:
         """``(3,)`` the plain mean of the samples' colours."""

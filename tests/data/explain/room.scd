@@ -1,0 +1,35 @@
+# Every kind of thing explain must agree with the renderer on: a mirror, glass,
+# a mesh, a torus, an area light, a point light with falloff, a directional light.
+(Material white (color .8 .8 .8) (ma .2) (ml .6))
+(Material red (color .9 .2 .2) (ma .1) (ml .6) (ms .4) (msp 30))
+(Material mirror (color .9 .9 .9) (ma .05) (ml .1) (ms .5) (msp 80) (mr .8))
+(Material glass (color 1 1 1) (ma 0) (ml .05) (ms .6) (msp 100) (mr .1) (mt .8) (mtn 1.5))
+(Material gold (color .9 .7 .2) (ma .1) (ml .5) (ms .5) (msp 40) (msm 1))
+
+(Sphere ball (radius 1) (material red))
+(Sphere shiny (radius .8) (material mirror))
+(Sphere lens (radius .6) (material glass))
+(Sphere floor (radius 1000) (material white))
+(Include wedge "wedge.obj" (material gold))
+(Torus ring (major .6) (minor .2) (material gold))
+
+(Light amb (type 0) (color .3 .3 .3))
+(Light sun (type 1) (color .4 .4 .35))
+(Light bulb (type 2) (color 6 6 6) (falloff 2) (deaddistance 1))
+(Light panel (type 3) (color .8 .8 .8) (size 2))
+(Camera cam (l -1) (r 1) (b -.75) (t .75) (n 1.5))
+
+(G room
+  (I cam1 cam (T 0 1.5 8))
+  (I amb1 amb)
+  (I sun1 sun (R 1 0 0 -60) (R 0 1 0 30))
+  (I bulb1 bulb (T 3 4 3))
+  (I panel1 panel (T -2 5 1))
+  (I floor1 floor (T 0 -1000 0))
+  (I ball1 ball (T -1.5 1 0))
+  (I shiny1 shiny (T 1 .8 -1))
+  (I lens1 lens (T .2 .7 2))
+  (I wedge1 wedge (T 2.4 0 1.5) (S .6 .6 .6))
+  (I ring1 ring (T -.4 .25 2.6) (R 1 0 0 20))
+)
+(Render room)
