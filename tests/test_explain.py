@@ -9,11 +9,16 @@ import numpy as np
 import pytest
 
 from raytracer import render
+from raytracer.camera import Tile
 from raytracer.cli import main as render_main
 from raytracer.explain import explain
 from raytracer.explain.cli import main
+from raytracer.explain.record import Recorder
 from raytracer.explain.text import format_tree
+from raytracer.integrator import render_tile
+from raytracer.render import prepare_job
 from raytracer.scene import load_scene, parse_scene
+from raytracer.settings import RenderSettings
 from raytracer.world import flatten
 
 DATA = Path(__file__).parent / "data" / "explain"
@@ -231,3 +236,18 @@ def test_course_scenes(name):
         _check_sums(tree)
         seen += tree.samples[0].hit is not None
     assert seen
+
+
+@pytest.mark.parametrize("terms", [False, True])
+def test_a_recorder_changes_nothing_the_tile_computes(terms):
+    """The recorder takes the light terms apart and adds them back: the same bits."""
+    world = flatten(load_scene(DATA / "room.scd"))
+    settings = RenderSettings(size=SIZE, spp=4, light_samples=9, jitter=True)
+    job = prepare_job(world, settings)
+    tile = Tile(5, 4, 12, 9)
+    args = (job.world, job.aggregate, job.plan, settings, tile)
+    plain = render_tile(*args, terms=terms)
+    recorded = render_tile(*args, terms=terms, recorder=Recorder(job.world, job.aggregate))
+    assert plain.keys() == recorded.keys()
+    for name, image in plain.items():
+        assert np.array_equal(image, recorded[name]), name

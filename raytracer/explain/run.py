@@ -4,19 +4,25 @@ The pixel is rendered by the renderer's own integrator
 (:func:`raytracer.integrator.render_tile`) as a tile of that one pixel, from the
 same job a render prepares (:func:`raytracer.render.prepare_job`: the world in
 the render's dtype, its effects plan, its aggregate). That gives the value a
-whole render writes for the pixel, because nothing a tile computes depends on
-the other pixels of the tile:
+whole render writes for the pixel, because what a tile computes for a pixel does
+not depend on the tile's other pixels:
 
 * the camera rays of a pixel are a function of its place in the image
   (:func:`raytracer.camera.camera_rays`: ``u`` and ``v`` from the tile's offset
   plus the sample's place in the pixel; with ``--jitter`` the offsets are drawn
   from the seed and the sample's flat index among all the image's samples);
 * an area light's jitter is drawn from the shading point's coordinates, the
-  light and the sample (:func:`raytracer.integrator.render_tile`'s
-  ``_area_jitter``), not from its place in a tile;
-* every other pass is element-wise over rays; tiles exist for memory and
-  parallel work, and the renderer promises the same image for any tiling
-  (any number of workers).
+  light and the sample (the integrator's ``_area_jitter``), not from its place
+  in a tile;
+* every other pass is element-wise over rays, with one exception in the last
+  bit: NumPy picks the order in which it adds along an axis by the shape of the
+  array, so the mean of a pixel's samples (:func:`raytracer.film.box_reduce`
+  on a tile one pixel wide) and the sum over an area light's samples (with
+  eight or more samples, at a bounce where the batch has one hit) may round
+  differently, by about one unit in the last place of float64 (1e-16). That is
+  2^29 times below what the ``.npy`` output (float32) holds, so the pixel's
+  colour is the rendered one to its precision (the tests check equality); the
+  renderer's own tiles differ from each other the same way (docs/explain.md).
 """
 
 from __future__ import annotations
