@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from raytracer import render
-from raytracer.camera import Tile
+from raytracer.camera import Tile, camera_rays
 from raytracer.cli import main as render_main
-from raytracer.explain import explain
+from raytracer.explain import explain, explain_pixels
 from raytracer.explain.cli import main
 from raytracer.explain.record import Recorder
 from raytracer.explain.text import format_tree
 from raytracer.integrator import render_tile
+from raytracer.rays import Rays
 from raytracer.render import prepare_job
 from raytracer.scene import load_scene, parse_scene
 from raytracer.settings import RenderSettings
@@ -73,8 +74,9 @@ def test_the_pixel_is_the_rendered_pixel_and_the_sums_hold(scene, options):
     world = flatten(load_scene(DATA / scene))
     image = render(world, size=SIZE, **options).astype(np.float32)  # what .npy holds
     hits = 0
-    for x, y in _pixels(len(scene) + options["spp"], 12):
-        tree = explain(world, (x, y), size=SIZE, **options)
+    pixels = _pixels(len(scene) + options["spp"], 12)
+    for tree in explain_pixels(world, pixels, size=SIZE, **options):
+        x, y = tree.pixel
         assert np.array_equal(np.float32(tree.color), image[y, x]), (x, y)
         _check_sums(tree)
         hits += sum(node.hit is not None for node in tree.samples)
@@ -86,8 +88,9 @@ def test_float32_renders_agree_too():
     world = flatten(load_scene(DATA / "room.scd"))
     options = {"spp": 1, "light_samples": 4, "dtype": np.float32}
     image = render(world, size=SIZE, **options).astype(np.float32)
-    for x, y in _pixels(3, 8):
-        tree = explain(world, (x, y), size=SIZE, **options)
+    pixels = _pixels(3, 8)
+    for tree in explain_pixels(world, pixels, size=SIZE, **options):
+        x, y = tree.pixel
         assert np.array_equal(np.float32(tree.color), image[y, x]), (x, y)
         _check_sums(tree)
 
@@ -95,8 +98,7 @@ def test_float32_renders_agree_too():
 def test_the_tree_names_what_each_ray_hit_and_where():
     world = flatten(load_scene(DATA / "room.scd"))
     names = set()
-    for x, y in _pixels(11, 40):
-        tree = explain(world, (x, y), size=SIZE, spp=1, light_samples=4)
+    for tree in explain_pixels(world, _pixels(11, 40), size=SIZE, spp=1, light_samples=4):
         for root in tree.samples:
             for node in _nodes(root):
                 if node.hit is not None:
@@ -109,8 +111,8 @@ def test_the_tree_names_what_each_ray_hit_and_where():
 def test_a_mirror_has_a_reflected_child_weighted_by_mr():
     world = flatten(load_scene(DATA / "room.scd"))
     found = False
-    for x in range(SIZE[0]):
-        tree = explain(world, (x, 17), size=SIZE, spp=1, light_samples=1)
+    row = [(x, 17) for x in range(SIZE[0])]
+    for tree in explain_pixels(world, row, size=SIZE, spp=1, light_samples=1):
         node = tree.samples[0]
         if node.hit is not None and node.hit.name == "shiny1":
             assert node.mr == pytest.approx(0.8) and node.reflected is not None
@@ -230,8 +232,10 @@ def test_course_scenes(name):
     size = (24, 24)
     image = render(world, size=size, spp=1, light_samples=4).astype(np.float32)
     seen = 0
-    for x, y in [(x, y) for x in range(2, 24, 5) for y in range(2, 24, 5)]:
-        tree = explain(world, (x, y), size=size, spp=1, light_samples=4)
+    pixels = [(x, y) for x in range(2, 24, 5) for y in range(2, 24, 5)]
+    trees = explain_pixels(world, pixels, size=size, spp=1, light_samples=4)
+    for tree in trees:
+        x, y = tree.pixel
         assert np.array_equal(np.float32(tree.color), image[y, x]), (x, y)
         _check_sums(tree)
         seen += tree.samples[0].hit is not None
@@ -251,3 +255,28 @@ def test_a_recorder_changes_nothing_the_tile_computes(terms):
     assert plain.keys() == recorded.keys()
     for name, image in plain.items():
         assert np.array_equal(image, recorded[name]), name
+
+
+def test_json_to_stdout_replaces_the_text(capsys):
+    args = [str(DATA / "berkeley.scd"), "--pixel", "6,8", "--size", "20x20", "--spp", "1"]
+    assert main([*args, "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["pixel"] == [6, 8] and data["samples"][0]["hit"]["name"] == "big1"
+    assert [light["name"] for light in data["samples"][0]["lights"]] == ["key1", "spot1"]
+
+
+def test_every_kind_of_primitive_is_named():
+    world = flatten(load_scene(DATA / "room.scd"))
+    # One pixel whose camera ray hits each primitive, found by a nearest-hit query.
+    aggregate = prepare_job(world, RenderSettings(size=SIZE, spp=1)).aggregate
+    origin, direction, sample = camera_rays(world.camera, Tile(0, 0, *SIZE), SIZE, 1)
+    prim = aggregate.intersect_closest(Rays(origin, direction)).prim
+    first = {}
+    for p, s in zip(prim, sample, strict=True):
+        first.setdefault(int(p), divmod(int(s), SIZE[0])[::-1])
+    first.pop(-1, None)
+    trees = explain_pixels(world, first.values(), size=SIZE, spp=1, light_samples=1, depth=0)
+    names = {(tree.samples[0].hit.kind, tree.samples[0].hit.name) for tree in trees}
+    assert [tree.samples[0].hit.prim for tree in trees] == list(first)
+    assert {("torus", "ring1"), ("superquadric", "blob1"), ("triangle", "wedge1")} <= names
+    assert ("sphere", "lens1") in names

@@ -37,7 +37,8 @@ def test_a_mesh_triangle_knows_its_number_in_its_instance():
     assert triangles.count == 8
     inst, part = world.placement.primitive("triangle", 5)
     assert (inst.name, inst.target, part) == ("wedge1", "wedge", 5)
-    assert inst.where.line == 32
+    lines = (DATA / "room.scd").read_text().splitlines()
+    assert lines[inst.where.line - 1][inst.where.col - 1 :].startswith("(I wedge1 wedge")
 
 
 def test_the_placement_survives_a_change_of_precision():

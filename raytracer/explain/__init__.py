@@ -12,12 +12,13 @@ The modules, by concern:
 
 * :mod:`~raytracer.explain.record`: the recorder the integrator reports to;
 * :mod:`~raytracer.explain.tree`: the tree (nodes, light terms) and its JSON;
-* :mod:`~raytracer.explain.run`: :func:`explain`, one pixel rendered with a recorder;
+* :mod:`~raytracer.explain.run`: :func:`explain` (and :func:`explain_pixels`), a pixel
+  rendered with a recorder;
 * :mod:`~raytracer.explain.text`: the text for people;
 * :mod:`~raytracer.explain.cli`: the command line.
 """
 
-from raytracer.explain.run import explain
+from raytracer.explain.run import explain, explain_pixels
 from raytracer.explain.tree import Hit, LightTerm, Node, PixelTree
 
-__all__ = ["Hit", "LightTerm", "Node", "PixelTree", "explain"]
+__all__ = ["Hit", "LightTerm", "Node", "PixelTree", "explain", "explain_pixels"]

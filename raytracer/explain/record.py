@@ -37,9 +37,9 @@ from raytracer.world import World
 
 VIA = {0: None, REFLECTION: "reflected", REFRACTION: "transmitted"}
 
-# Nearest-hit queries along a blocked shadow ray, at most, to get past the
-# primitive it excludes (the one its hit point is on).
-_BLOCKER_STEPS = 4
+# Nearest-hit queries along a shadow ray, at most, to get past the primitive it
+# excludes (the one its hit point is on) and transparent ones to an opaque one.
+_BLOCKER_STEPS = 8
 
 
 class Recorder:
@@ -122,20 +122,21 @@ class Recorder:
                 traced=np.zeros(n, dtype=bool),
                 passed=np.zeros(n),
                 blocker=[None] * n,
+                through=[None] * n,
             )
             self._hits[j].lights.append(term)
             self._terms.append(term)
 
     def shadow_rays(self, shadow: ShadowBatch, entries: NDArray) -> None:
         """The shadow rays traced for ``entries`` of the current light."""
-        blocker = self._blockers(shadow)
+        opaque, clear = self._blockers(shadow)
         first = int(self._hit_of[0]) if len(self._hit_of) else 0
         for ray, e in enumerate(entries):
             term = self._terms[int(self._hit_of[e]) - first]
             s = int(self._sample_of[e])
             term.traced[s] = True
-            if blocker[ray] >= 0:
-                term.blocker[s] = self._hit(int(blocker[ray]), 0.0).name
+            term.blocker[s] = self._name(opaque[ray])
+            term.through[s] = self._name(clear[ray])
 
     def visible(self, visible: NDArray, passed: NDArray | None) -> None:
         """The entries of the current light that reach it, and how much passes (None: all)."""
@@ -202,10 +203,20 @@ class Recorder:
             return f"{kind} light {index}", ""
         return inst.name, str(inst.where)
 
-    def _blockers(self, shadow: ShadowBatch) -> NDArray:
-        """``(N,)`` the first primitive on each shadow ray (not its excluded one); -1: none."""
+    def _blockers(self, shadow: ShadowBatch) -> tuple[NDArray, NDArray]:
+        """The first opaque and the first transparent primitive on each shadow ray.
+
+        Nearest-hit queries stepped along each ray's segment, past its excluded
+        primitive and past transparent ones (``mt > 0``), until an opaque one.
+
+        Returns
+        -------
+        opaque, clear : (N,) intp
+            Global primitive ids, -1 where there is none.
+        """
+        mt = self.world.materials.mt[self.aggregate.material]
         t_min, t_max = (np.array(v) for v in shadow.segments())
-        prim = np.full(shadow.size, -1)
+        opaque, clear = np.full(shadow.size, -1), np.full(shadow.size, -1)
         todo = np.arange(shadow.size)
         for _ in range(_BLOCKER_STEPS):
             if not todo.size:
@@ -216,11 +227,19 @@ class Recorder:
             hits = self.aggregate.intersect_closest(rays)
             found = hits.prim >= 0
             excluded = -2 if shadow.exclude is None else shadow.exclude[todo]
-            skip = found & (hits.prim == excluded)
-            prim[todo[found & ~skip]] = hits.prim[found & ~skip]
-            t_min[todo[skip]] = hits.t[skip]
-            todo = todo[skip]
-        return prim
+            counts = found & (hits.prim != excluded)
+            solid = counts & (mt[np.maximum(hits.prim, 0)] == 0)
+            opaque[todo[solid]] = hits.prim[solid]
+            glass = counts & ~solid & (clear[todo] < 0)
+            clear[todo[glass]] = hits.prim[glass]
+            go_on = found & ~solid
+            t_min[todo[go_on]] = hits.t[go_on]
+            todo = todo[go_on]
+        return opaque, clear
+
+    def _name(self, prim: int) -> str | None:
+        """The instance name of global primitive ``prim`` (None for -1)."""
+        return None if prim < 0 else self._hit(int(prim), 0.0).name
 
 
 def _column(v: NDArray, j: int) -> NDArray:

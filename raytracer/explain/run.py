@@ -27,6 +27,7 @@ not depend on the tile's other pixels:
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -84,24 +85,53 @@ def explain(
     >>> tree.samples[0].hit.name, tree.color.tolist(), tree.rgb8.tolist()
     ('s1', [0.5, 0.0, 0.0], [128, 0, 0])
     """
+    return explain_pixels(scene, [pixel], settings, **options)[0]
+
+
+def explain_pixels(
+    scene: Scene | World | str | Path,
+    pixels: Iterable[tuple[int, int]],
+    settings: RenderSettings | None = None,
+    **options: Any,
+) -> list[PixelTree]:
+    """:func:`explain` for several pixels of one render, the scene prepared once.
+
+    Parameters
+    ----------
+    scene, settings, **options
+        As for :func:`explain`.
+    pixels : iterable of (int, int)
+        ``(x, y)`` of each pixel.
+
+    Returns
+    -------
+    list of PixelTree
+        In the order of ``pixels``.
+    """
     settings = RenderSettings.of(settings, **options)
-    x, y = (int(v) for v in pixel)
-    if not (0 <= x < settings.width and 0 <= y < settings.height):
-        raise ValueError(
-            f"pixel {x},{y} is outside the {settings.width}x{settings.height} image "
-            f"(x from 0 to {settings.width - 1}, y from 0 to {settings.height - 1})"
-        )
+    pixels = [(int(x), int(y)) for x, y in pixels]
+    for x, y in pixels:
+        if not (0 <= x < settings.width and 0 <= y < settings.height):
+            raise ValueError(
+                f"pixel {x},{y} is outside the {settings.width}x{settings.height} image "
+                f"(x from 0 to {settings.width - 1}, y from 0 to {settings.height - 1})"
+            )
     job = prepare_job(scene, settings)
-    recorder = Recorder(job.world, job.aggregate)
-    tile = Tile(x, y, 1, 1)
-    images = render_tile(job.world, job.aggregate, job.plan, settings, tile, recorder=recorder)
-    color = images["beauty"][0, 0]
-    return PixelTree(
-        pixel=(x, y),
-        samples=recorder.samples(settings.spp),
-        color=color,
-        rgb8=film.to_8bit(color),
-        spp=settings.spp,
-        depth=job.plan.depth,
-        ambient_light=job.world.lights.ambient.astype(np.float64),
-    )
+    trees = []
+    for x, y in pixels:
+        recorder = Recorder(job.world, job.aggregate)
+        tile = Tile(x, y, 1, 1)
+        images = render_tile(job.world, job.aggregate, job.plan, settings, tile, recorder=recorder)
+        color = images["beauty"][0, 0]
+        trees.append(
+            PixelTree(
+                pixel=(x, y),
+                samples=recorder.samples(settings.spp),
+                color=color,
+                rgb8=film.to_8bit(color),
+                spp=settings.spp,
+                depth=job.plan.depth,
+                ambient_light=job.world.lights.ambient.astype(np.float64),
+            )
+        )
+    return trees

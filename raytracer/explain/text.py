@@ -81,11 +81,11 @@ def _light(light: LightTerm, node: Node, pad: str) -> list[str]:
         if not (mat.ml > 0 or mat.ms > 0):
             return [f"{head}ml = ms = 0: adds nothing"]
         if light.passed[0] == 0:
-            blocker = light.blocker[0]
+            blocker = light.blocker[0] or light.through[0]
             return [f"{head}in shadow" + (f", blocked by {blocker}" if blocker else "")]
-        seen = (
-            "visible" if light.passed[0] == 1 else f"through glass, {_num(light.passed[0])} passes"
-        )
+        seen = "visible"
+        if light.passed[0] < 1:
+            seen = f"through {light.through[0] or 'glass'}, {_num(light.passed[0])} passes"
         intensity = light.intensity[:, 0] * light.passed[0]
         cos_rv = _cos_rv(light.to_light[:, 0], hit.normal, hit.view)
         s = shading.specular_color(mat.color, msm=mat.msm)
@@ -107,8 +107,16 @@ def _light(light: LightTerm, node: Node, pad: str) -> list[str]:
     parts = [f"{reach} of {n} samples reach the point"]
     if below:
         parts.append(f"{below} below the horizon")
-    for what, counts in (("blocked by", light.passed == 0), ("through", light.passed > 0)):
-        names = [b for b, c in zip(light.blocker, counts, strict=True) if b and c]
+    umbra = int(np.count_nonzero(~light.traced & (light.cos_nl > 0) & (light.passed == 0)))
+    if umbra and (mat.ml > 0 or mat.ms > 0):
+        # raytracer.penumbra decides these without shadow rays: a blocker hides the light.
+        parts.append(f"{umbra} in the umbra of a blocker (known without shadow rays)")
+    blocked = [b or c for b, c in zip(light.blocker, light.through, strict=True)]
+    for what, names, counts in (
+        ("blocked by", blocked, light.traced & (light.passed == 0)),
+        ("through", light.through, light.passed > 0),
+    ):
+        names = [b for b, c in zip(names, counts, strict=True) if b and c]
         if names:
             parts.append(
                 f"{what} " + ", ".join(f"{b} ({names.count(b)})" for b in sorted(set(names)))

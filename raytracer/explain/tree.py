@@ -87,8 +87,9 @@ class LightTerm:
     passed : (S,) float64
         The share of the sample's light that reaches the point: 0 where blocked,
         below the horizon or not traced, the transmittance through glass, else 1.
-    blocker : list of str or None
-        Per sample, the name of the first thing on its blocked shadow ray.
+    blocker, through : list of str or None
+        Per sample, the instance name of the first opaque and of the first
+        transparent primitive on its shadow ray (None: none, or not traced).
     diffuse, specular : (3,) float64
         The terms the integrator added for this light (summed over its samples).
     """
@@ -103,6 +104,7 @@ class LightTerm:
     traced: NDArray
     passed: NDArray
     blocker: list
+    through: list
     diffuse: NDArray = field(default_factory=lambda: BLACK)
     specular: NDArray = field(default_factory=lambda: BLACK)
 

@@ -1,5 +1,5 @@
 # Every kind of thing explain must agree with the renderer on: a mirror, glass,
-# a mesh, a torus, an area light, a point light with falloff, a directional light.
+# a mesh, a torus, a superquadric, an area light, a point light with falloff, a directional light.
 (Material white (color .8 .8 .8) (ma .2) (ml .6))
 (Material red (color .9 .2 .2) (ma .1) (ml .6) (ms .4) (msp 30))
 (Material mirror (color .9 .9 .9) (ma .05) (ml .1) (ms .5) (msp 80) (mr .8))
@@ -12,6 +12,7 @@
 (Sphere floor (radius 1000) (material white))
 (Include wedge "wedge.obj" (material gold))
 (Torus ring (major .6) (minor .2) (material gold))
+(Superquadric blob (exponents .4 .6) (material red))
 
 (Light amb (type 0) (color .3 .3 .3))
 (Light sun (type 1) (color .4 .4 .35))
@@ -31,5 +32,6 @@
   (I lens1 lens (T .2 .7 2))
   (I wedge1 wedge (T 2.4 0 1.5) (S .6 .6 .6))
   (I ring1 ring (T -.4 .25 2.6) (R 1 0 0 20))
+  (I blob1 blob (T -2.6 .45 2.2) (S .45 .45 .45))
 )
 (Render room)
