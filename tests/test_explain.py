@@ -280,3 +280,12 @@ def test_every_kind_of_primitive_is_named():
     assert [tree.samples[0].hit.prim for tree in trees] == list(first)
     assert {("torus", "ring1"), ("superquadric", "blob1"), ("triangle", "wedge1")} <= names
     assert ("sphere", "lens1") in names
+
+
+def test_the_example_in_the_docs_is_what_the_command_prints(monkeypatch, capsys):
+    page = (Path(__file__).parents[1] / "docs" / "explain.md").read_text()
+    block = page.split("$ python -m raytracer.explain ", 1)[1].split("```", 1)[0]
+    command, shown = block.split("\n", 1)
+    monkeypatch.chdir(DATA)
+    assert main(command.split()) == 0
+    assert capsys.readouterr().out == shown
