@@ -20,6 +20,7 @@ through (docs/contract.md: a bounce adds ``mr`` times the mirror ray's colour an
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,9 @@ from raytracer.settings import RenderSettings
 from raytracer.stats import Stats
 from raytracer.world import World
 
+if TYPE_CHECKING:  # the recorder's type only: the integrator never imports the explainer
+    from raytracer.explain.record import Recorder
+
 # Per-term images, in the order they add up to the beauty image.
 TERMS = ("ambient", "diffuse", "specular", "reflection", "refraction")
 
@@ -47,7 +51,7 @@ def render_tile(
     *,
     terms: bool = False,
     stats: Stats | None = None,
-    recorder=None,
+    recorder: Recorder | None = None,
 ) -> dict[str, NDArray]:
     """Render one tile.
 
@@ -65,7 +69,7 @@ def render_tile(
         Also return the per-term images (:data:`TERMS`), which sum to the beauty.
     stats : Stats or None
         Counters to add this tile's rays and times to.
-    recorder : object or None
+    recorder : Recorder or None
         Told what every pass finds (:class:`raytracer.explain.record.Recorder`:
         the ray tree of a pixel); None, the default, records nothing. The
         images are the same either way.
@@ -163,7 +167,7 @@ def _shade(
     settings: RenderSettings,
     at: SurfaceHits,
     stats: Stats,
-    recorder=None,
+    recorder: Recorder | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
     m = world.materials

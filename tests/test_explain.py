@@ -204,7 +204,7 @@ def test_text_shows_the_formula_with_its_numbers():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--pixel", "40,3"], "room.scd: pixel 40,3 is outside the 40x30 image"),
+        (["--pixel", "40,3"], "raytracer.explain: --pixel 40,3 is outside the 40x30 image"),
         (["--pixel", "3"], "expected X,Y"),
     ],
 )
@@ -242,11 +242,11 @@ def test_course_scenes(name):
     assert seen
 
 
-@pytest.mark.parametrize("terms", [False, True])
-def test_a_recorder_changes_nothing_the_tile_computes(terms):
+@pytest.mark.parametrize(("terms", "exhaustive"), [(False, False), (True, False), (False, True)])
+def test_a_recorder_changes_nothing_the_tile_computes(terms, exhaustive):
     """The recorder takes the light terms apart and adds them back: the same bits."""
     world = flatten(load_scene(DATA / "room.scd"))
-    settings = RenderSettings(size=SIZE, spp=4, light_samples=9, jitter=True)
+    settings = RenderSettings(size=SIZE, spp=4, light_samples=9, jitter=True, exhaustive=exhaustive)
     job = prepare_job(world, settings)
     tile = Tile(5, 4, 12, 9)
     args = (job.world, job.aggregate, job.plan, settings, tile)
@@ -289,3 +289,20 @@ def test_the_example_in_the_docs_is_what_the_command_prints(monkeypatch, capsys)
     monkeypatch.chdir(DATA)
     assert main(command.split()) == 0
     assert capsys.readouterr().out == shown
+
+
+def test_the_json_file_may_not_be_the_scene(tmp_path, capsys):
+    scene = tmp_path / "room.scd"
+    scene.write_text((DATA / "berkeley.scd").read_text())
+    assert main([str(scene), "--pixel", "1,1", "--size", "4x4", "--json", str(scene)]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"raytracer.explain: the --json file '{scene}' is the scene file '{scene}':"
+        " refusing to write over an input\n"
+    )
+    assert scene.read_text() == (DATA / "berkeley.scd").read_text()
+
+
+def test_help_exits_0(capsys):
+    assert main(["--help"]) == 0
+    assert "--pixel X,Y" in capsys.readouterr().out

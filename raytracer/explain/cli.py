@@ -89,13 +89,14 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, MemoryError) as e:
         where = getattr(e, "filename", None)
         text = f"{where}: {e.strerror or e}" if isinstance(e, OSError) and where else str(e)
-        print(f"{args.scene}: {text}", file=sys.stderr)
+        print(f"raytracer.explain: {text}", file=sys.stderr)
     return EXIT_ERROR
 
 
 def _explain(args: argparse.Namespace) -> int:
     from raytracer.explain.run import explain
     from raytracer.explain.text import format_tree
+    from raytracer.outputs import Outputs, check_outputs
     from raytracer.scene import load_scene
     from raytracer.world import flatten
 
@@ -104,9 +105,13 @@ def _explain(args: argparse.Namespace) -> int:
     if not (x < settings.width and y < settings.height):
         # Before the scene is read: a mistyped pixel is reported at once.
         raise ValueError(
-            f"pixel {x},{y} is outside the {settings.width}x{settings.height} image "
+            f"--pixel {x},{y} is outside the {settings.width}x{settings.height} image "
             f"(x from 0 to {settings.width - 1}, y from 0 to {settings.height - 1})"
         )
+    to_file = args.json is not None and str(args.json) != "-"
+    outputs = [("the --json file", args.json)] if to_file else []
+    inputs = [("the scene file", args.scene)]
+    check_outputs(outputs, inputs)  # before the work: the file can be written, and is no input
     scene = load_scene(
         args.scene,
         time=args.time,
@@ -117,13 +122,18 @@ def _explain(args: argparse.Namespace) -> int:
     )
     if scene.dialect_note and not args.quiet:
         print(cli.note(scene.dialect_note), file=sys.stderr)
+    if scene.inputs:
+        check_outputs(outputs, inputs + [("a file the scene reads", p) for p in scene.inputs])
     world = flatten(scene, smooth=args.smooth, max_primitives=args.max_primitives)
     tree = explain(world, args.pixel, settings)
     if args.json is not None:
         text = json.dumps(tree.to_json(), indent=1) + "\n"
-        if str(args.json) == "-":
+        if not to_file:
             sys.stdout.write(text)
             return EXIT_OK
-        args.json.write_text(text)
+        with Outputs() as staged:  # written whole or not at all
+            with staged.open(args.json) as f:
+                f.write(text.encode())
+            staged.commit(then=interrupts.ignore_from_now)
     sys.stdout.write(format_tree(tree, str(args.scene)))
     return EXIT_OK
