@@ -23,7 +23,6 @@ from raytracer.settings import RenderSettings
 from raytracer.world import flatten
 
 DATA = Path(__file__).parent / "data" / "explain"
-COURSE = Path(__file__).parents[1] / ".." / "shared" / "cs148" / "scenes"
 SIZE = (40, 30)
 
 
@@ -223,12 +222,12 @@ def test_scene_errors_are_located_and_exit_2(tmp_path, capsys):
     assert main([str(tmp_path / "missing.scd"), "--pixel", "0,0"]) == 2
 
 
-@pytest.mark.skipif(not COURSE.is_dir(), reason="needs ../shared/cs148")
 @pytest.mark.parametrize(
     "name", ["teapot.scd", "refr1.scd", "area_0.15.scd", "dunkit.scd", "berkeley/threespheres.scd"]
 )
-def test_course_scenes(name):
-    world = flatten(load_scene(COURSE / name))
+def test_course_scenes(name, course_scene):
+    """The course's own scenes: a mesh (the teapot), glass, an area light, the Berkeley dialect."""
+    world = flatten(load_scene(course_scene(name)))
     size = (24, 24)
     image = render(world, size=size, spp=1, light_samples=4).astype(np.float32)
     seen = 0
