@@ -35,8 +35,8 @@ from raytracer.settings import RenderSettings
 from raytracer.stats import Stats
 from raytracer.world import World
 
-if TYPE_CHECKING:  # the recorder's type only: the integrator never imports the explainer
-    from raytracer.explain.record import Recorder
+if TYPE_CHECKING:
+    from raytracer.recording import PassRecorder
 
 # Per-term images, in the order they add up to the beauty image.
 TERMS = ("ambient", "diffuse", "specular", "reflection", "refraction")
@@ -51,7 +51,7 @@ def render_tile(
     *,
     terms: bool = False,
     stats: Stats | None = None,
-    recorder: Recorder | None = None,
+    recorder: PassRecorder | None = None,
 ) -> dict[str, NDArray]:
     """Render one tile.
 
@@ -69,9 +69,9 @@ def render_tile(
         Also return the per-term images (:data:`TERMS`), which sum to the beauty.
     stats : Stats or None
         Counters to add this tile's rays and times to.
-    recorder : Recorder or None
-        Told what every pass finds (:class:`raytracer.explain.record.Recorder`:
-        the ray tree of a pixel); None, the default, records nothing. The
+    recorder : PassRecorder or None
+        Told what every pass finds (:mod:`raytracer.recording`; the ray tree of a
+        pixel: :mod:`raytracer.explain`); None, the default, records nothing. The
         images are the same either way.
 
     Returns
@@ -167,7 +167,7 @@ def _shade(
     settings: RenderSettings,
     at: SurfaceHits,
     stats: Stats,
-    recorder: Recorder | None = None,
+    recorder: PassRecorder | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """The ambient, Lambertian and specular colour of each hit, each ``(3, M)``."""
     m = world.materials

@@ -305,3 +305,12 @@ def test_the_json_file_may_not_be_the_scene(tmp_path, capsys):
 def test_help_exits_0(capsys):
     assert main(["--help"]) == 0
     assert "--pixel X,Y" in capsys.readouterr().out
+
+
+def test_text_names_what_blocks_a_light():
+    world = flatten(load_scene(DATA / "room.scd"))
+    size = (64, 48)
+    text = format_tree(explain(world, (30, 28), size=size, spp=1, light_samples=4))
+    assert "light bulb1 (point, " in text and "in shadow, blocked by wedge1" in text
+    glass = format_tree(explain(world, (30, 30), size=size, spp=1, light_samples=4))
+    assert "through lens1, 0.8 passes" in glass

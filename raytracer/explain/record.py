@@ -1,9 +1,9 @@
 """The recorder: what the integrator tells it, pass by pass, kept as a ray tree.
 
 :func:`raytracer.integrator.render_tile` takes an optional ``recorder`` and calls
-it at a few named points with the arrays it already has (nothing is computed for
-the recorder that the render would not compute, and without one nothing is
-called at all):
+it at a few named points (:class:`raytracer.recording.PassRecorder`) with the
+arrays it already has (nothing is computed for the recorder that the render
+would not compute, and without one nothing is called at all):
 
 * :meth:`Recorder.bounce`: a bounce's rays (sample, parent hit, how they left it)
   and their nearest hits, before the misses are dropped;
@@ -33,6 +33,7 @@ from raytracer.explain.tree import Hit, LightTerm, Material, Node
 from raytracer.hits import Hits, SurfaceHits
 from raytracer.lights import LightSample
 from raytracer.rays import REFLECTION, REFRACTION, RayBatch, Rays, ShadowBatch
+from raytracer.recording import PassRecorder
 from raytracer.world import World
 
 VIA = {0: None, REFLECTION: "reflected", REFRACTION: "transmitted"}
@@ -42,7 +43,7 @@ VIA = {0: None, REFLECTION: "reflected", REFRACTION: "transmitted"}
 _BLOCKER_STEPS = 8
 
 
-class Recorder:
+class Recorder(PassRecorder):
     """Keeps the ray tree of the rays of a tile (meant for one pixel).
 
     Parameters
