@@ -263,11 +263,8 @@ def _lights_seen_from(world, plan, settings, at, stats):
     """
     L = world.lights
     for i in plan.directional:
-        yield (
-            "directional",
-            i,
-            lights.directional(L.directional_direction[i], L.directional_color[i]),
-        )
+        light = lights.directional(L.directional_direction[i], L.directional_color[i])
+        yield "directional", i, light
     for i in plan.point:
         with stats.timer("shade"):
             light = lights.point(

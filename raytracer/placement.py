@@ -13,9 +13,11 @@ hit); nothing in the renderer's passes reads it.
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
 
 from raytracer.scene import model
 
@@ -34,15 +36,15 @@ class Placement:
 
     Attributes
     ----------
-    primitives : dict of str to (tuple of int, tuple of Instance)
+    primitives : dict of str to ((K,) int64, tuple of Instance)
         Per primitive kind (``"sphere"``, ``"triangle"``, ...): the number of
-        primitives placed up to and including each instance, and the instances,
-        in the order the kind's primitives are numbered.
+        primitives placed up to and including each of its K instances, and the
+        instances, in the order the kind's primitives are numbered.
     lights : dict of LightKind to tuple of Instance
         Per light kind, the instance of each light, in the LightSet's row order.
     """
 
-    primitives: Mapping[str, tuple[tuple[int, ...], tuple[model.Instance, ...]]]
+    primitives: Mapping[str, tuple[NDArray, tuple[model.Instance, ...]]]
     lights: Mapping[model.LightKind, tuple[model.Instance, ...]]
 
     @classmethod
@@ -51,9 +53,12 @@ class Placement:
         primitives: Mapping[str, tuple[Sequence[int], Sequence[model.Instance]]],
         lights: Mapping[model.LightKind, Sequence[model.Instance]],
     ) -> Placement:
-        """A placement from the flattener's lists (copied into tuples)."""
+        """A placement from the flattener's lists (the counts as an array, 8 bytes each)."""
         return cls(
-            {kind: (tuple(ends), tuple(insts)) for kind, (ends, insts) in primitives.items()},
+            {
+                kind: (np.asarray(ends, dtype=np.int64), tuple(insts))
+                for kind, (ends, insts) in primitives.items()
+            },
             {kind: tuple(insts) for kind, insts in lights.items()},
         )
 
@@ -74,11 +79,11 @@ class Placement:
             The instance, and which of its primitives it is (a mesh's triangle
             number; 0 for a sphere); None if unknown.
         """
-        ends, insts = self.primitives.get(kind, ((), ()))
-        at = bisect.bisect_right(ends, index)
-        if at >= len(insts):
+        ends, insts = self.primitives.get(kind, (np.zeros(0, np.int64), ()))
+        at = int(np.searchsorted(ends, index, side="right"))
+        if index < 0 or at >= len(insts):
             return None
-        return insts[at], index - (ends[at - 1] if at else 0)
+        return insts[at], index - (int(ends[at - 1]) if at else 0)
 
     def light(self, kind: str, index: int) -> model.Instance | None:
         """The instance of light ``index`` of a kind (``"point"``, ``"area"``, ...)."""
