@@ -314,3 +314,19 @@ def test_text_names_what_blocks_a_light():
     assert "light bulb1 (point, " in text and "in shadow, blocked by wedge1" in text
     glass = format_tree(explain(world, (30, 30), size=size, spp=1, light_samples=4))
     assert "through lens1, 0.8 passes" in glass
+
+
+def test_an_area_light_shaded_in_several_blocks(monkeypatch):
+    """Blocks of (sample, hit) pairs: each hit's entry comes from the block it is in."""
+    from raytracer import integrator
+
+    world = flatten(load_scene(DATA / "room.scd"))
+    options = {"size": (20, 15), "spp": 16, "light_samples": 4}
+    image = render(world, **options).astype(np.float32)  # in blocks of 8192 hits
+    monkeypatch.setattr(integrator, "PAIR_BLOCK", 12)  # 3 hits a block with 4 samples
+    for tree in explain_pixels(world, [(10, 13), (6, 8), (15, 10)], **options):
+        x, y = tree.pixel
+        assert np.array_equal(np.float32(tree.color), image[y, x]), (x, y)
+        _check_sums(tree)
+        lit = [n for n in tree.samples if n.hit is not None and n.lights[-1].diffuse.any()]
+        assert len(lit) > 3  # the hits of several blocks were shaded
