@@ -37,6 +37,8 @@ from raytracer.recording import PassRecorder
 from raytracer.world import World
 
 VIA = {0: None, REFLECTION: "reflected", REFRACTION: "transmitted"}
+# The material's coefficients a node keeps (columns of the MaterialTable).
+COEFFICIENTS = ("ma", "ml", "ms", "msp", "msm", "mr", "mt")
 
 # Nearest-hit queries along a shadow ray, at most, to get past the primitive it
 # excludes (the one its hit point is on) and transparent ones to an opaque one.
@@ -87,10 +89,9 @@ class Recorder(PassRecorder):
             node.hit.view = _column(at.view, j)
             k = int(at.material[j])
             node.material = Material(
-                m.names[k],
-                _column(color, j),
-                *(float(getattr(m, name)[k]) for name in ("ma", "ml", "ms", "msp", "msm", "mr")),
-                mt=float(m.mt[k]),
+                name=m.names[k],
+                color=_column(color, j),
+                **{name: float(getattr(m, name)[k]) for name in COEFFICIENTS},
             )
 
     def light(self, kind: str, index: int, light: LightSample, cos_nl: NDArray) -> None:
