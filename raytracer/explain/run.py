@@ -130,7 +130,7 @@ def explain_pixels(
                 color=color,
                 rgb8=film.to_8bit(color),
                 spp=settings.spp,
-                depth=job.plan.depth,
+                depth=settings.depth,
                 ambient_light=job.world.lights.ambient.astype(np.float64),
             )
         )

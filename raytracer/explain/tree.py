@@ -235,7 +235,7 @@ class PixelTree:
     rgb8 : (3,) uint8
         Its 8-bit value, as the ``.png`` output holds it.
     spp, depth : int
-        The render settings that made the tree (the depth the plan uses).
+        The render settings that made the tree.
     ambient_light : (3,) float64
         A, the sum of the scene's ambient lights.
     """
