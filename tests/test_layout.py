@@ -29,10 +29,10 @@ LAYERS = (
     "accel",
     "integrator",
     "jobs",
+    "cli",
     "study",
     "check",
     "explain",
-    "cli",
 )
 
 # Dependencies still to be taken apart, each with the reason it is here. The tests fail
@@ -230,8 +230,8 @@ TESTED_ELSEWHERE = {
     "raytracer.shapes.axial_kernel": "the cylinder's and the cone's kernel, in"
     " tests/shapes/cylinder/ and tests/shapes/cone/",
     "raytracer.shapes.common": "the kernels' shared helpers, through every kind's tests",
-    "raytracer.study.": "the study's stages, through python -m raytracer.study and"
-    " run_study in tests/study/test_study.py",
+    "raytracer.integrator.recording": "the recorder protocol: tests/explain/test_explain.py"
+    " checks that a recorder changes no bit of a tile",
 }
 
 
@@ -263,7 +263,8 @@ def imports_of_file(path: Path, known: set[str]) -> list[tuple[str, str | None, 
 
 def has_own_tests(name: str, tested: set[str]) -> bool:
     """A test module named after it in its package's test folder, a folder named after its
-    kind (``shapes/torus_kernel.py``: ``tests/shapes/torus/``), or a test that imports it."""
+    kind (``shapes/torus_kernel.py``: ``tests/shapes/torus/``), a test module named after
+    its package (``tests/study/test_study.py``), or a test module that imports it."""
     parts = name.split(".")
     if len(parts) < 3:
         return True  # a package's __init__
@@ -271,6 +272,7 @@ def has_own_tests(name: str, tested: set[str]) -> bool:
     kind = stem.removesuffix("_kernel").removesuffix("_set")
     return (
         any(folder.rglob(f"test_{stem}.py"))
+        or (folder / f"test_{parts[1]}.py").is_file()  # a small tool package's one test module
         or (folder / kind).is_dir()
         or (folder / kind.removesuffix("s")).is_dir()
         or name in tested

@@ -38,6 +38,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scene", type=Path, help="the scene file (.scd)")
     p.add_argument("output", type=Path, help="the image to write (.png, .jpg, .ppm or .npy)")
+    add_render_options(p)
+    from raytracer.cli.frames import add_arguments  # --frames, --fps, --scheduler
+
+    add_arguments(p)
+    return p
+
+
+def add_render_options(p: argparse.ArgumentParser) -> None:
+    """The options of a render, after the positional arguments.
+
+    Shared with ``python -m raytracer.explain``, so that the pixel it explains is
+    the one a render with the same options writes.
+    """
     p.add_argument(
         "--size",
         type=options.size,
@@ -181,10 +194,6 @@ def build_parser() -> argparse.ArgumentParser:
         "no '..', no links out of them), and cap pixels, samples, depth and time; "
         "see docs/security.md",
     )
-    from raytracer.cli.frames import add_arguments  # --frames, --fps, --scheduler
-
-    add_arguments(p)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -195,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(options.arguments(argv))
-    _check_arguments(parser, args)
+    check_arguments(parser, args)
     warnings.showwarning = show_warning
     warnings.simplefilter("default", SceneWarning)
     warnings.simplefilter("default", RenderWarning)
@@ -220,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     return EXIT_ERROR
 
 
-def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+def check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Usage errors the argument types cannot see alone: folders, and --safe's caps."""
     for folder in args.include_path:
         if not folder.is_dir():
@@ -270,7 +279,7 @@ def _render(args: argparse.Namespace) -> int:
     from raytracer.world.model import flatten
 
     if args.frames is not None or args.scheduler is not None:
-        from raytracer.cli import frames as cli_frames  # animations, and renders on Dask
+        from raytracer.cli.main import frames as cli_frames  # animations, and renders on Dask
 
         return cli_frames.run(args, scene_reader(args), settings_of(args))
     # Fail before the work, not after it: every output can be written, and none is
