@@ -164,7 +164,7 @@ class Aggregate:
             blocked[live[part.any_hit(rays.take(live))]] = True
         return blocked
 
-    def transmittance(self, rays: ShadowBatch, mt: NDArray) -> NDArray:
+    def transmittance(self, rays: ShadowBatch, mt: NDArray, tint=None) -> NDArray:
         """How much light passes along each shadow ray's segment ``(t_min, t_max)``.
 
         Parameters
@@ -173,13 +173,18 @@ class Aggregate:
             Unit directions; each ray ignores its ``exclude`` primitive.
         mt : (M,) float
             The transmission coefficient of each material: 0 is opaque.
+        tint : callable or None
+            Tinted glass (:func:`raytracer.tint.crossing_tint`): ``tint(at)``
+            gives the ``(3, K)`` factor of each crossing in the hit record ``at``
+            (``mt * C``), which replaces ``mt``; None: untinted.
 
         Returns
         -------
-        (N,) float
+        (N,) float, or (3, N) float with ``tint``
             0 where an opaque primitive meets the segment, else the product of
-            ``mt`` over every crossing of a transparent surface on it (a glass
-            sphere in the way counts twice), 1 where nothing is in the way.
+            ``mt`` (with ``tint``: of ``mt * C``, per channel) over every crossing
+            of a transparent surface on it (a glass sphere in the way counts
+            twice), 1 where nothing is in the way.
 
         Notes
         -----
@@ -194,12 +199,12 @@ class Aggregate:
         far side of a sphere, its other root, is the next crossing found.
         """
         opaque, clear = self.by_opacity(mt)
-        passed = np.ones(rays.size)
+        passed = np.ones(rays.size if tint is None else (3, rays.size))
         if opaque is not None:
-            passed[opaque.intersect_any(rays)] = 0.0
+            passed[..., opaque.intersect_any(rays)] = 0.0
         if clear is None:
             return passed
-        live = np.flatnonzero(passed > 0)
+        live = np.flatnonzero(passed > 0 if tint is None else passed.any(axis=0))
         batch = rays.take(live)
         t_min, t_max = (np.array(v) for v in batch.segments())
         for _ in range(MAX_CROSSINGS):
@@ -212,10 +217,13 @@ class Aggregate:
                 break
             prim = hits.prim[crossed]
             counts = batch.exclude is None or batch.exclude[crossed] != prim
-            factor = np.where(counts, mt[self.material[prim]], 1.0)
-            passed[live[crossed]] *= factor
+            at = clear.surface(rays_now.take(crossed), hits.take(crossed))
+            if tint is None:
+                passed[live[crossed]] *= np.where(counts, mt[self.material[prim]], 1.0)
+            else:
+                passed[:, live[crossed]] *= np.where(counts, tint(at), 1.0)
             # Go on past each crossing, with the rays that crossed something.
-            band = clear.surface(rays_now.take(crossed), hits.take(crossed)).band
+            band = at.band
             live, batch = live[crossed], batch.take(crossed)
             t_min, t_max = hits.t[crossed] + 2 * band, t_max[crossed]
         return passed

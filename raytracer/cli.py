@@ -202,6 +202,13 @@ def build_parser() -> argparse.ArgumentParser:
         "course's own reference images did (default: transparent, refracting)",
     )
     p.add_argument(
+        "--tint-glass",
+        action="store_true",
+        help="tinted glass: light through a transparent material (mt > 0) takes on its "
+        "colour, per channel: the transmitted term is mt * C * colour(transmitted ray) and a "
+        "shadow ray passes mt * C at every crossing (default: untinted, mt alone)",
+    )
+    p.add_argument(
         "--stats",
         type=Path,
         default=None,
@@ -383,6 +390,8 @@ def _stats_json(args: argparse.Namespace, result, settings: RenderSettings, wall
             "depth": settings.depth,
             "dtype": settings.dtype.name,
             "workers": settings.workers,
+            "transmission": settings.transmission,
+            "tint_glass": settings.tint_glass,
         },
     )
     return json.dumps(report, indent=2) + "\n"
@@ -421,6 +430,7 @@ def settings_of(args: argparse.Namespace) -> RenderSettings:
         memory=None if args.memory is None else args.memory * 2**20,
         progress=None if not args.quiet else False,
         transmission=not args.opaque,
+        tint_glass=args.tint_glass,
         light_samples=args.light_samples,
     )
 

@@ -14,7 +14,9 @@ and the loop stops at the depth limit or when no ray is left. The colour a hit
 adds is ``throughput x local colour``, where ``throughput`` is the product of the
 ``mr`` of the mirrors and the ``mt`` of the transparent surfaces the ray came
 through (docs/contract.md: a bounce adds ``mr`` times the mirror ray's colour and
-``mt`` times the transmitted ray's, untinted).
+``mt`` times the transmitted ray's, untinted). With tinted glass (the setting
+``tint_glass``, :mod:`raytracer.tint`) a transparent surface weighs by ``mt * C``
+per channel instead, and the throughput is ``(3, N)``.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from raytracer import film, lights, penumbra, sampling, shading, vecmath
+from raytracer import film, lights, penumbra, sampling, shading, tint, vecmath
 from raytracer.aggregate import Aggregate
 from raytracer.camera import Tile, camera_rays
 from raytracer.hits import NO_HIT, SurfaceHits
@@ -87,8 +89,10 @@ def render_tile(
         )
     stats.count("camera", n_samples)
     # The live rays, compacted after every pass; each carries its sample's index
-    # and the product of the mirror and transmission coefficients it came through.
-    rays = RayBatch(origin, direction, 0.0, np.inf, np.ones(n_samples), sample, depth=0)
+    # and the product of the mirror and transmission coefficients it came through
+    # (per channel with tinted glass: (3, N)).
+    throughput = np.ones((3, n_samples) if plan.tint else n_samples)
+    rays = RayBatch(origin, direction, 0.0, np.inf, throughput, sample, depth=0)
     if terms:
         rays = replace(rays, branch=np.zeros(n_samples, dtype=np.int8))
     # A viewport point at the eye gives no direction: such a ray sees nothing.
@@ -173,6 +177,7 @@ def _shade(
     # Only hits that some light term can brighten get shadow rays.
     shadeable = (m.ml[mat] > 0) | (m.ms[mat] > 0)
     terms = (diffuse, specular)
+    tinted = tint.crossing_tint(world) if plan.tint else None
     for kind, light in _lights_seen_from(world, plan, settings, at, stats):
         # Each entry of ``light`` is a hit, or for an area light a (sample, hit)
         # pair of a block of hits: every sample seen from every hit of the block.
@@ -195,19 +200,20 @@ def _shade(
             traced, seen = lit, None
             if block is not None and not plan.exhaustive:
                 traced, seen = _penumbra(aggregate, plan, m, at, light, lit)
-            visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced)
+            visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced, tinted)
             if seen is not None and seen.size:
                 # Pairs are shaded by index (_add_area_light): no need to sort.
                 visible = np.concatenate([seen, visible])
                 if passed is not None:
-                    passed = np.concatenate([np.ones(seen.size, passed.dtype), passed])
+                    ones = np.ones(passed.shape[:-1] + seen.shape, passed.dtype)
+                    passed = np.concatenate([ones, passed], axis=-1)
         stats.count("shadow", traced.size, light=kind)
         if traced.size < lit.size:
             stats.decided(lit.size - traced.size, light=kind)
         if plan.exhaustive:
             keep = contributes[visible]
             visible = visible[keep]
-            passed = None if passed is None else passed[keep]
+            passed = None if passed is None else passed[..., keep]
         if not visible.size:
             continue
         with stats.timer("shade"):
@@ -295,24 +301,27 @@ def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArra
     return np.stack(offsets).reshape(2, samples, m)
 
 
-def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
+def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray, tinted=None):
     """Which entries ``lit`` of a light see it, and how much of it passes (None: all).
+
+    ``tinted``: tinted glass's factor per crossing (:func:`raytracer.tint.crossing_tint`).
 
     Returns
     -------
     visible : (V,) intp
         The entries whose shadow ray reaches the light.
-    passed : (V,) float or None
+    passed : (V,) float, (3, V) with ``tinted``, or None
         The share of the light that reaches them through transparent surfaces
         (None with opaque shadows).
     """
     if not lit.size:
-        return lit, None if not plan.transparent_shadows else np.ones(0)
+        empty = np.ones((3, 0) if tinted is not None else 0)
+        return lit, None if not plan.transparent_shadows else empty
     shadow = _shadow_rays(at, light, lit)
     if plan.transparent_shadows:
-        passed = aggregate.transmittance(shadow, m.mt)
-        through = passed > 0
-        return lit[through], passed[through]
+        passed = aggregate.transmittance(shadow, m.mt, tinted)
+        through = passed > 0 if tinted is None else passed.any(axis=0)
+        return lit[through], passed[..., through]
     return lit[~aggregate.intersect_any(shadow)], None
 
 
@@ -418,16 +427,18 @@ def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, ter
     """
     diffuse, specular = terms
     block, n = light.block, light.samples
-    weight = np.zeros(cos_nl.shape, dtype=light.distance.dtype)
-    weight[visible] = 1.0 if passed is None else passed
+    # Tinted glass passes (3, V) shares: the weights are then per channel, (3, N, M).
+    channels = () if passed is None else passed.shape[:-1]
+    weight = np.zeros(channels + cos_nl.shape, dtype=light.distance.dtype)
+    weight[..., visible] = 1.0 if passed is None else passed
     if light.attenuation is not None:
         weight *= light.attenuation
-    weight = weight.reshape(n, -1)
+    weight = weight.reshape((*channels, n, -1))
     cos_nl = cos_nl.reshape(n, -1)
     idx = mat[block]
     c = color[:, block]
     if plan.diffuse:
-        lambertian = (weight * np.clip(cos_nl, 0.0, 1.0)).sum(axis=0)
+        lambertian = (weight * np.clip(cos_nl, 0.0, 1.0)).sum(axis=-2)
         diffuse[:, block] += shading.lambert(c, 1.0, ml=m.ml[idx], intensity=light.intensity) * (
             lambertian
         )
@@ -437,7 +448,7 @@ def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, ter
         shape = shading.highlight_of_cosines(
             cos_nl, to_view, vecmath.dot(normal, view), msp=m.msp[idx]
         )
-        highlight = (weight * shape).sum(axis=0)
+        highlight = (weight * shape).sum(axis=-2)
         term = shading.specular_color(c, msm=m.msm[idx]) * light.intensity
         specular[:, block] += m.ms[idx] * term * highlight
 
@@ -463,7 +474,7 @@ def _spawn_mirror_rays(world: World, plan: Plan, rays: RayBatch, at: SurfaceHits
     if plan.exhaustive:  # a weight-0 bounce adds 0, but is traced
         keep = np.arange(len(mr))
     else:
-        keep = np.flatnonzero(mr * rays.throughput != 0)
+        keep = _carrying(mr * rays.throughput)
     direction, _ = vecmath.safe_normalize(
         vecmath.reflect(pick(at.view, keep), pick(at.normal, keep))
     )
@@ -485,13 +496,21 @@ def _spawn_transmitted_rays(world: World, plan: Plan, rays: RayBatch, at: Surfac
     if plan.exhaustive:  # as for mirrors: weight-0 rays are traced too
         keep = np.arange(len(mt))
     else:
-        keep = np.flatnonzero(mt * rays.throughput != 0)
+        keep = _carrying(mt * rays.throughput)
+    weight = pick(mt, keep)
+    if plan.tint:
+        weight = tint.transmitted_weights(world, at, keep, weight)
     mtn = m.mtn[pick(at.material, keep)]
     index = np.where(mtn > 0, mtn, 1.0)
     eta = np.where(pick(at.outward, keep) > 0, 1.0 / index, index)
     direction, _ = vecmath.refract(pick(at.view, keep), pick(at.normal, keep), eta)
     direction, _ = vecmath.safe_normalize(direction)
-    return _children(rays, at, keep, direction, pick(mt, keep), REFRACTION, same_side=False)
+    return _children(rays, at, keep, direction, weight, REFRACTION, same_side=False)
+
+
+def _carrying(weight: NDArray) -> NDArray:
+    """The rays whose weight, ``(N,)`` or per channel ``(3, N)``, is not zero."""
+    return np.flatnonzero(weight != 0 if weight.ndim == 1 else weight.any(axis=0))
 
 
 def _children(rays, at, keep, direction, weight, kind, *, same_side: bool) -> RayBatch:

@@ -16,6 +16,9 @@ exactly zero, so skipping never changes the image:
 * ``transparent_shadows``: shadow rays measure what transparent surfaces let
   through, where some material has ``mt > 0``; else any hit blocks (the
   any-hit query, cheaper);
+* ``tint``: with the setting ``tint_glass`` and a transparent pass, the
+  transmitted rays and the transparent shadows are tinted by the colour of the
+  surfaces they cross, and a ray's throughput is per channel (else one scalar);
 * ``depth``: the bounce limit, 0 (no bounce pass) unless the settings allow
   bounces and some material has ``mr > 0``, or ``mt > 0`` with transmission.
 
@@ -67,6 +70,7 @@ class Plan:
     transmission: bool = False
     transparent_shadows: bool = False
     exhaustive: bool = False
+    tint: bool = False
 
     @property
     def effects(self) -> list[str]:
@@ -74,7 +78,7 @@ class Plan:
         names = ["camera"]
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("depth", "exhaustive"):
+            if f.name in ("depth", "exhaustive", "tint"):
                 continue
             if f.name in ("directional", "point", "area", "spot"):
                 if value:
@@ -145,6 +149,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
             transmission=settings.transmission and depth > 0,
             transparent_shadows=transparent,
             exhaustive=True,
+            tint=settings.tint_glass and transparent,
         )
     diffuse = some(m.ml) and bool(directional or point or area or spot)
     specular = some(m.ms) and bool(directional or point or area or spot)
@@ -165,6 +170,7 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
         depth=depth if bounce else 0,
         transmission=transmission,
         transparent_shadows=transparent and lit,
+        tint=settings.tint_glass and (transmission or (transparent and lit)),
     )
 
 

@@ -105,7 +105,7 @@ class RayBatch(Rays):
 
     Attributes
     ----------
-    throughput : (N,) float
+    throughput : (N,) float, or (3, N) float with tinted glass
         What a hit's colour is multiplied by: the product of the coefficients of
         the mirrors the ray came through (1 for camera rays).
     sample : (N,) intp
@@ -155,7 +155,7 @@ class RayBatch(Rays):
             direction=np.concatenate([first.direction, second.direction], axis=1),
             t_min=both(first.t_min, second.t_min),
             t_max=both(first.t_max, second.t_max),
-            throughput=np.concatenate([first.throughput, second.throughput]),
+            throughput=np.concatenate([first.throughput, second.throughput], axis=-1),
             sample=np.concatenate([first.sample, second.sample]),
             depth=first.depth,
             branch=None if first.branch is None else np.concatenate([first.branch, second.branch]),

@@ -51,6 +51,10 @@ class RenderSettings:
         Render transparent materials (``mt > 0``) as transparent: transmitted
         rays and transparent shadows (docs/contract.md section 7). False renders
         them opaque, as the course's own reference images did.
+    tint_glass : bool
+        Tinted glass (docs/contract.md section 7): the transmitted term and the
+        light of a shadow ray through a transparent surface are multiplied by the
+        surface's colour too, per channel (default: untinted, the plain ``mt``).
     accelerate : bool or None
         Build a BVH for primitive kinds with many primitives (None), for every
         kind (True) or for none (False: brute force, the reference the BVH is
@@ -81,6 +85,7 @@ class RenderSettings:
     memory: int | None = None
     progress: bool | None = False
     transmission: bool = True
+    tint_glass: bool = False
     accelerate: bool | None = None
     exhaustive: bool = False
     # Derived once from the fields above.
@@ -119,6 +124,7 @@ class RenderSettings:
             "dtype": dtype,
             "jitter": bool(self.jitter),
             "transmission": bool(self.transmission),
+            "tint_glass": bool(self.tint_glass),
             "seed": int(self.seed),
             "workers": int(self.workers),
             "memory": None if self.memory is None else int(self.memory),

@@ -342,6 +342,7 @@ class _World:
     # Spot lights: position, unit axis, colour, falloff, deaddistance, angularfalloff.
     spots: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]]
     transmission: bool = True  # False: mt is ignored, every surface is opaque (the course)
+    tint_glass: bool = False  # SPEC.md section 7's tinted option: mt * C instead of mt
     camera: tuple[np.ndarray, ...] | None = None  # eye, LL, LR, UL, UR
 
 
@@ -382,10 +383,12 @@ def area_light_points(light: Light, m: np.ndarray, samples: int) -> list[np.ndar
     return [_apply(m, np.array([x, 0.0, z])) for x in cells for z in cells]
 
 
-def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 16) -> _World:
+def _build_world(
+    scene: Scene, transmission: bool = True, light_samples: int = 16, tint_glass: bool = False
+) -> _World:
     """Walk the Render group depth-first in file order, placing everything it holds."""
     _grid_side(light_samples)
-    world = _World([], [], [], np.zeros(3), [], transmission)
+    world = _World([], [], [], np.zeros(3), [], transmission, tint_glass)
     defs = scene.definitions
 
     def walk(group: Group, parent: np.ndarray) -> None:
@@ -470,13 +473,15 @@ def _lift(p: np.ndarray) -> float:
     return _OFFSET * max(1.0, float(np.linalg.norm(p)))
 
 
-def _light_share(world: _World, start: np.ndarray, to_light: np.ndarray, target) -> float:
+def _light_share(world: _World, start: np.ndarray, to_light: np.ndarray, target):
     """Return the share of a light that reaches ``start`` along the unit ``to_light``.
 
     ``target`` is the light's position (None: a directional light, at infinity). 1 is
     unshadowed, 0 in full shadow. Without transmission any surface on the way blocks the
     light; with it, the shadow ray is not bent, each surface it crosses passes ``mt`` of
     what reaches it, and an opaque one (``mt = 0``) blocks it (SPEC.md sections 3, 7).
+    With tinted glass a crossing passes ``mt * C`` (C the colour there), and the share is
+    an array of shape (3,) per channel; else a float.
     """
     share, origin = 1.0, start
     while True:
@@ -491,9 +496,9 @@ def _light_share(world: _World, start: np.ndarray, to_light: np.ndarray, target)
         mt = surface.material.mt
         if not (world.transmission and mt > 0.0):
             return 0.0
-        share *= mt
         # Go on from just past the crossing: off the surface, on its far side.
         p = origin + t * to_light
+        share = share * (mt * _object_colour(surface, p, index) if world.tint_glass else mt)
         n = surface.normal(p, index)
         if n @ to_light < 0.0:
             n = -n  # the side the shadow ray leaves to
@@ -556,7 +561,7 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
         else:
             reach = float(np.linalg.norm(target - near))
             share = _light_share(world, near, (target - near) / reach, target)
-        if share == 0.0:
+        if not np.any(share):
             continue
         intensity = share * intensity
         r = -to_light + 2.0 * nl * n
@@ -579,7 +584,7 @@ def _radiance(world: _World, origin: np.ndarray, direction: np.ndarray, bounce: 
         else:
             far = p - n * _lift(p)  # the far side of the surface
             seen = _radiance(world, far, through, bounce + 1, depth)
-        colour = colour + mat.mt * seen
+        colour = colour + mat.mt * (c * seen if world.tint_glass else seen)
     return colour
 
 
@@ -591,6 +596,7 @@ def trace_reference(
     *,
     transmission: bool = True,
     light_samples: int = 16,
+    tint_glass: bool = False,
 ) -> np.ndarray:
     """Return the colour seen along one primary ray (bounce count 0).
 
@@ -607,13 +613,16 @@ def trace_reference(
         surface opaque, with opaque shadows, as the course's reference images did.
     light_samples : int
         Sample points N of each area light, a perfect square (SPEC.md section 8).
+    tint_glass : bool
+        SPEC.md section 7's tinted glass: ``mt * C`` per channel for the transmitted
+        term and at every crossing of a shadow ray (default: ``mt`` alone).
 
     Returns
     -------
     numpy.ndarray
         Shape (3,), float64, unclipped.
     """
-    world = _build_world(scene, transmission, light_samples)
+    world = _build_world(scene, transmission, light_samples, tint_glass)
     return _radiance(world, np.asarray(origin, float), np.asarray(direction, float), 0, depth)
 
 
@@ -626,6 +635,7 @@ def render_reference(
     shift: tuple[float, float] = (0.0, 0.0),
     transmission: bool = True,
     light_samples: int = 16,
+    tint_glass: bool = False,
     pixels=None,
 ) -> np.ndarray:
     """Render a scene per SPEC.md sections 2-3 and 6-8, one sample at a time.
@@ -649,6 +659,9 @@ def render_reference(
         surface opaque, with opaque shadows, as the course's reference images did.
     light_samples : int
         Sample points N of each area light, a perfect square (SPEC.md section 8).
+    tint_glass : bool
+        SPEC.md section 7's tinted glass: ``mt * C`` per channel for the transmitted
+        term and at every crossing of a shadow ray (default: ``mt`` alone).
     pixels : sequence of (int, int), optional
         Render only these pixels ``(x, y)`` (column, row from the top) of the W x H image:
         the result is then of shape (len(pixels), 3), in the order given.
@@ -662,7 +675,7 @@ def render_reference(
     if k < 1 or k * k != spp:
         raise ValueError(f"spp must be a perfect square (k*k samples), got {spp}")
     width, height = size
-    world = _build_world(scene, transmission, light_samples)
+    world = _build_world(scene, transmission, light_samples, tint_glass)
     if world.camera is None:
         raise ValueError("the rendered group holds no camera")
     eye, ll, lr, ul, ur = world.camera

@@ -529,6 +529,7 @@ def test_cli_help_documents_every_flag(capsys):
     flags = {flag for action in build_parser()._actions for flag in action.option_strings}
     expected = {"-h", "--help", "--out", "--size", "--repeat", "--quick", "--workers", "--quiet"}
     expected |= {"--grid", "--scheduler"}  # issue 17: the grid, and settings as Dask tasks
+    expected |= {"--tint-glass"}  # issue 25: tinted glass, as the renderer's option
     assert flags == expected  # every flag of the single-module study is kept
     for action in build_parser()._actions:
         for flag in action.option_strings:

@@ -106,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
         "CSV's worker column names (needs the 'cluster' extra; see docs/cluster.md)",
     )
     p.add_argument(
+        "--tint-glass",
+        action="store_true",
+        help="render every setting and the reference with tinted glass, as the renderer's "
+        "--tint-glass (light through a transparent material takes on its colour)",
+    )
+    p.add_argument(
         "--quiet",
         action="store_true",
         help="no progress lines on stderr (the summary is still printed)",
@@ -128,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=None if args.quiet else lambda line: print(line, file=sys.stderr),
             grid=args.grid,
             scheduler=args.scheduler,
+            tint_glass=args.tint_glass,
         )
         for caught in study.warnings:
             print(f"warning: {caught.message}", file=sys.stderr)

@@ -304,7 +304,10 @@ def summarize(study: Study, *, psnr: float = 40.0, ssim: float = 0.99) -> str:
             f"cluster {study.scheduler} ({len(workers)} worker(s) measured; the CSV's worker "
             "column says which worker measured which setting)."
         )
-    lines = _wrap(f"Accuracy versus time: {Path(study.source).name} at {w}x{h}{quick}, {how}")
+    tinted = " with tinted glass" if study.tint_glass else ""
+    lines = _wrap(
+        f"Accuracy versus time: {Path(study.source).name} at {w}x{h}{quick}{tinted}, {how}"
+    )
     lines += ["", *_wrap(_reference_line(study))]
     baseline = for_scene(BASELINE, area_lights=study.area_lights > 0)
     if study.grid:

@@ -171,6 +171,8 @@ class Study:
         than one knob at a time.
     scheduler : str or None
         The Dask scheduler the settings ran on (None: in this process).
+    tint_glass : bool
+        Every setting and the reference were rendered with tinted glass.
     """
 
     rows: list[dict]
@@ -188,6 +190,7 @@ class Study:
     area_lights: int = 0
     grid: bool = False
     scheduler: str | None = None
+    tint_glass: bool = False
 
 
 def run_study(
@@ -200,6 +203,7 @@ def run_study(
     reference: Mapping[str, Any] | NDArray | None = None,
     grid: bool = False,
     scheduler: Any = None,
+    tint_glass: bool = False,
 ) -> list[dict]:
     """Render a scene across the accuracy knobs; one row of measurements per setting.
 
@@ -232,6 +236,9 @@ def run_study(
         Run the settings as tasks on a Dask cluster (:func:`raytracer.cluster.connect`;
         ``"local"``: a LocalCluster of ``workers`` processes), each on one
         worker, which the ``worker`` column names. None: in this process.
+    tint_glass : bool
+        Render every setting and the reference with tinted glass
+        (:attr:`~raytracer.settings.RenderSettings.tint_glass`).
 
     Returns
     -------
@@ -261,6 +268,7 @@ def run_study(
         reference=reference,
         grid=grid,
         scheduler=scheduler,
+        tint_glass=tint_glass,
     )
     for caught in study.warnings:
         warnings.warn(caught.message, caught.category, stacklevel=2)
@@ -279,12 +287,13 @@ def run_study_full(
     grid: bool = False,
     scheduler: Any = None,
     timeout: float | None = None,
+    tint_glass: bool = False,
 ) -> Study:
     """:func:`run_study`, returning the reference used and the warnings recorded too.
 
     Parameters
     ----------
-    scene, size, repeat, quick, workers, reference, grid, scheduler
+    scene, size, repeat, quick, workers, reference, grid, scheduler, tint_glass
         As for :func:`run_study`.
     timeout : float or None
         Seconds to wait for a Dask scheduler (:func:`raytracer.cluster.connect`).
@@ -309,6 +318,10 @@ def run_study_full(
         # Light samples are a knob only where there is an area light to sample.
         area_lights = len(world.lights.area_position)
         points = (grid_points if grid else sweep)(quick=quick, area_lights=area_lights > 0)
+        if tint_glass:  # not a knob: every setting and the reference alike
+            points = [(knob, replace(s, tint_glass=True)) for knob, s in points]
+            if reference is None or isinstance(reference, Mapping):
+                reference = {"tint_glass": True, **(reference or {})}
         # The baseline is in every knob's sweep: render each distinct setting once.
         settings = list(dict.fromkeys(setting for _, setting in points))
         if scheduler is None:
@@ -331,7 +344,7 @@ def run_study_full(
             measured = on_cluster.measured
         errors = {setting: compare(m.image, ref_image) for setting, m in measured.items()}
         rows = [_row(knob, s, measured[s], errors[s]) for knob, s in points]
-    baseline = for_scene(BASELINE, area_lights=area_lights > 0)
+    baseline = replace(for_scene(BASELINE, area_lights=area_lights > 0), tint_glass=tint_glass)
     bvh_difference = {}
     if baseline in measured:
         base = measured[baseline].image
@@ -355,6 +368,7 @@ def run_study_full(
         area_lights=area_lights,
         grid=grid,
         scheduler=None if scheduler is None else _scheduler_name(scheduler),
+        tint_glass=tint_glass,
     )
 
 
@@ -488,7 +502,7 @@ def _reference(world, reference, *, quick, size, workers):
 
 def _row(knob: str, setting: Setting, m: Measurement, errors: dict[str, float]) -> dict:
     value = grid_label(setting.__dict__) if knob == "grid" else getattr(setting, knob)
-    row = {"knob": knob, "value": value, **setting.__dict__}
+    row = {"knob": knob, "value": value, **{k: getattr(setting, k) for k in SETTING_COLUMNS}}
     row.update(
         seconds=m.seconds,
         cpu_seconds=m.cpu_seconds,

@@ -68,6 +68,10 @@ class Setting:
         Points each area light is sampled by (a perfect square, a grid on its
         square; jittered with ``jitter``). None: the scene has no area light, so
         the renderer's default is used and changes nothing.
+    tint_glass : bool
+        Tinted glass (:attr:`~raytracer.settings.RenderSettings.tint_glass`): no
+        knob, but the same in every setting of a study and its reference (the
+        study's ``--tint-glass``), so that it measures the scene as it is meant.
     """
 
     spp: int = 4
@@ -76,6 +80,7 @@ class Setting:
     jitter: bool = False
     bvh: str = "default"
     light_samples: int | None = 16
+    tint_glass: bool = False
 
     def render_settings(self, *, size: tuple[int, int], workers: int = 1) -> RenderSettings:
         """The :class:`~raytracer.settings.RenderSettings` that render this setting.
@@ -103,6 +108,7 @@ class Setting:
             seed=SEED,
             workers=workers,
             accelerate=ACCELERATE[self.bvh],
+            tint_glass=self.tint_glass,
             **light,
         )
 
@@ -245,6 +251,8 @@ def describe(row: Mapping[str, Any]) -> str:
     n = row.get("light_samples")
     if n is not None:
         text += f", {n} light sample{'' if n == 1 else 's'}"
+    if row.get("tint_glass"):
+        text += ", tinted glass"
     return text
 
 
