@@ -45,6 +45,21 @@ MAX_MAGNITUDE = 1e50
 # distance^2 / size^4 (docs/robustness.md), at most 4e300 inside the range;
 # a camera smaller than this would lose its rays' directions to underflow.
 MIN_SIZE = 1e-50
+# The same range for float32 renders (--dtype float32), whose numbers end at
+# 3.4e38 (normal ones at 1.2e-38): squares of coordinates up to 1e18 stay finite
+# with a margin of 1e2 for sums and products of a few of them, and primitives
+# of 1e-12 keep their inverses (1e12) and their kernels' powers of the inverse
+# size in range (a lens's rounding bound overflows from ~1e-15). Outside it a
+# float32 render would overflow; the scene is refused for float32 before it is
+# cast (check_float32_range).
+F32_MAX_MAGNITUDE = 1e18
+F32_MIN_SIZE = 1e-12
+
+# The indices of refraction a material may give (mtn in a scene, Ni in an MTL
+# library), apart from 0 and below, which read as 1: the ratio eta of two of them
+# is at most 1e6 and its square 1e12, far from overflow; real ones are 1 to ~4.
+MIN_INDEX = 1e-3
+MAX_INDEX = 1e3
 
 # The largest scene file read, in bytes. Parsing takes about 60-130 bytes of
 # memory per byte of scene text (a token, its location and its list), so this
@@ -96,6 +111,44 @@ def check_magnitude(value: float, where: Location | None, what: str = "number") 
             f"{what} {value:g} is outside the supported range: magnitudes up to "
             f"{MAX_MAGNITUDE:g} (docs/robustness.md)",
             where,
+        )
+
+
+def check_float32_range(largest: float, smallest: float, source: str) -> None:
+    """Refuse a float32 render of a scene beyond float32's supported range.
+
+    Parameters
+    ----------
+    largest : float
+        The largest world coordinate, light or material value of the scene.
+    smallest : float
+        The size of its smallest primitive (0: none).
+    source : str
+        The scene's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        Naming the value and the fix (float64, the default).
+
+    Examples
+    --------
+    >>> check_float32_range(1e20, 1.0, "far.scd")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: far.scd: --dtype float32 cannot hold this scene: its numbers reach 1e+20, ...
+    """
+    if not largest <= F32_MAX_MAGNITUDE:
+        raise ValueError(
+            f"{source}: --dtype float32 cannot hold this scene: its numbers reach {largest:.3g},"
+            f" beyond the {F32_MAX_MAGNITUDE:g} float32 supports (docs/robustness.md); use"
+            " float64 (the default)"
+        )
+    if 0 < smallest < F32_MIN_SIZE:
+        raise ValueError(
+            f"{source}: --dtype float32 cannot hold this scene: its smallest primitive is"
+            f" {smallest:.3g} across, below the {F32_MIN_SIZE:g} float32 supports"
+            " (docs/robustness.md); use float64 (the default)"
         )
 
 

@@ -27,6 +27,7 @@ from raytracer.camera import BLOCK, Tile
 from raytracer.errors import RenderWarning
 from raytracer.integrator import TERMS, render_tile
 from raytracer.interrupts import held, worker_init
+from raytracer.limits import check_float32_range
 from raytracer.plan import Plan, make_plan
 from raytracer.scene.model import Scene
 from raytracer.settings import RenderSettings
@@ -172,7 +173,11 @@ def prepare_job(
     stats : Stats or None
         Where the time of building the aggregate is added (as ``"build"``).
     """
-    world = as_world(scene).astype(settings.dtype)
+    world = as_world(scene)
+    if settings.dtype == np.float32:
+        # Before the cast, which would itself overflow out of float32's range.
+        check_float32_range(float32_reach(world), world.smallest_feature(), world.source)
+    world = world.astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
     plan = make_plan(world, settings)
@@ -194,6 +199,21 @@ def as_world(scene: Scene | World | str | Path) -> World:
 
         scene = load_scene(scene)
     return flatten(scene)
+
+
+def float32_reach(world: World) -> float:
+    """The largest magnitude a float32 render of ``world`` starts from.
+
+    Its coordinates (:meth:`World.coordinate_scale`) and the colours and
+    coefficients of its materials and lights, which multiply into every pixel.
+    """
+    m, lights = world.materials, world.lights
+    values = [world.coordinate_scale()]
+    for column in (m.color, m.ma, m.ml, m.ms, m.mr, m.mt, lights.ambient):
+        values.append(float(np.abs(column).max(initial=0.0)))
+    for name in ("directional_color", "point_color", "spot_color", "area_color"):
+        values.append(float(np.abs(getattr(lights, name)).max(initial=0.0)))
+    return max(values)
 
 
 def warn_if_float32_unsafe(world: World) -> None:

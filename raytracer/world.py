@@ -28,7 +28,7 @@ from raytracer import transforms
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
 from raytracer.scene import model
-from raytracer.shapes import registry
+from raytracer.shapes import ranges, registry
 from raytracer.shapes.base import ShapeSet
 
 if TYPE_CHECKING:
@@ -394,8 +394,9 @@ def _walk(out: _Collector, group: model.Group, parent: NDArray) -> None:
             what = kind.noun.split(" ", 1)[-1]
             _check_in_range(inst, m, what)
             smallest = _check_invertible(inst, m, what)
-            if isinstance(target, model.Sphere):
-                _check_size_of(inst, smallest * target.radius, "sphere", "at its thinnest")
+            thinnest = ranges.thinnest(target)  # None: meshes, plug-ins
+            if thinnest is not None:
+                _check_size_of(inst, smallest * thinnest, what, "at its thinnest")
             out.collectors[kind.name].add(target, m, out.material_ids[target.material], inst)
             ends, placed = out.placed.setdefault(kind.name, ([], []))
             ends.append((ends[-1] if ends else 0) + out.sizes.get(inst.target, 1))
@@ -512,7 +513,8 @@ def _check_invertible(inst: model.Instance, m: NDArray, what: str) -> float:
     """
     singular = np.linalg.svd(m[:3, :3], compute_uv=False)
     smallest, largest = singular[-1], singular[0]
-    if not smallest > 0 or largest / smallest > _SINGULAR_CONDITION:
+    # Compared as a product: a subnormal stretch would overflow the quotient.
+    if not smallest > 0 or largest > _SINGULAR_CONDITION * smallest:
         raise SceneError(
             f"singular transform: instance '{inst.name}' flattens its {what} "
             f"(condition number {_condition_text(largest, smallest)})",
@@ -538,7 +540,9 @@ def _blame(inst: model.Instance, m: NDArray) -> Location:
 
 
 def _condition_text(largest: float, smallest: float) -> str:
-    return "infinite" if not smallest > 0 else f"{largest / smallest:.3g}"
+    if not smallest > 0 or largest > smallest * 1e300:  # the quotient would overflow
+        return "infinite" if not smallest > 0 else "beyond 1e+300"
+    return f"{largest / smallest:.3g}"
 
 
 def _add_light(out: _Collector, light: model.Light, inst: model.Instance, m: NDArray) -> None:

@@ -14,7 +14,7 @@ import pytest
 
 import raytracer
 from raytracer import limits
-from raytracer.errors import Location, SceneError
+from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.scene import load_scene, parse_scene
 from raytracer.world import flatten
 
@@ -107,7 +107,13 @@ def test_inside_the_range_nothing_warns_or_fails(tmp_path, name, v):
     path = tmp_path / "s.scd"
     path.write_text(construct(name, v, tmp_path))
     try:
-        world = flatten(load_scene(path))
+        if name == "light colour" and float(v) > 1:
+            # Issue 25: a light far brighter than 1 with no falloff clips whatever it
+            # lights, and the reader says so (a warning, not a refusal).
+            with pytest.warns(SceneWarning, match="far above 1"):
+                world = flatten(load_scene(path))
+        else:
+            world = flatten(load_scene(path))
     except SceneError as error:
         # Only the camera and spheres have a smallest size: they may be refused,
         # never with a traceback and always at a location in the file.

@@ -23,6 +23,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from raytracer.errors import SceneError
+from raytracer.limits import MAX_INDEX, MIN_INDEX
 from raytracer.scene.model import Material
 from raytracer.scene.parser import (
     _BERKELEY,
@@ -77,6 +78,8 @@ def read_material(reader: CommandReader, node: _List, name: str) -> Material:
         if key in subs:
             derived_mr = key == "ms" and "mr" not in subs
             check_coefficient(reader, subs[key], name, derived_mr=derived_mr)
+    if "color" in subs:
+        check_color(reader, subs["color"], f"material {name!r}", "C")
 
     def get(key: str, default: float) -> float:
         return float(subs[key].values[0]) if key in subs else default
@@ -84,6 +87,13 @@ def read_material(reader: CommandReader, node: _List, name: str) -> Material:
     if "msp" in subs and get("msp", 0.0) < 0.0:
         sub = subs["msp"]
         raise SceneError(f"{sub.key} must not be negative", _where(sub.tokens[0]))
+    if "mtn" in subs and get("mtn", 0.0) > 0 and not MIN_INDEX <= get("mtn", 0.0) <= MAX_INDEX:
+        sub = subs["mtn"]
+        raise SceneError(
+            f"({sub.key} {get('mtn', 0.0):g}): an index of refraction must be in"
+            f" {MIN_INDEX:g}..{MAX_INDEX:g}, or 0 and below, which read as 1 (glass is about 1.5)",
+            _where(sub.tokens[0]),
+        )
     color = subs["color"].values if "color" in subs else (0.0, 0.0, 0.0)
     ms = get("ms", 0.0)
     return Material(
@@ -133,6 +143,28 @@ def unrendered(
                 item.open,
             )
     return kept
+
+
+def check_color(reader: CommandReader, sub: Sub, owner: str, role: str) -> None:
+    """Warn once about a colour with a channel far outside [0, 1] (below 0, above 10).
+
+    ``owner`` names whose colour it is (``"material 'm'"``), ``role`` what it is
+    in the shading formula (``"C"``).
+    """
+    values = [float(v) for v in sub.values]
+    far = next((v for v in values if not 0.0 <= v <= COEFFICIENT_LIMIT), None)
+    if far is None:
+        return
+    effect = (
+        "where it is lit, pixels clip to full colour"
+        if far > 0
+        else "a negative channel takes light away: pixels go darker and clip at black"
+    )
+    reader.warn(
+        f"({sub.key} {' '.join(f'{v:g}' for v in values)}) of {owner} is far outside 0..1"
+        f" (the colour {role} is the fraction of the light each channel passes on): {effect}",
+        sub.where,
+    )
 
 
 def check_coefficient(

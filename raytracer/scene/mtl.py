@@ -45,6 +45,13 @@ rendered: each key is warned about once per library. ``Ka``, ``Ke``, ``Km``,
 ``Tf``, ``illum`` and ``sharpness`` are read past silently; any other key is
 warned about once per library. Malformed numbers are errors at their
 ``file:line:col``; lines before the first ``newmtl`` are warned about.
+
+The range of each key (docs/textures.md), checked at its ``file:line:col`` as a
+scene's numbers are: every number has a magnitude of at most 1e50 (the
+supported range, docs/robustness.md); ``Kd`` and ``Ks`` channels are fractions
+of the light, and one far outside 0..1 (below 0 or above 10) is warned about,
+once per key and library; ``Ns`` must not be negative; ``d`` and ``Tr`` are in
+0..1; ``Ni`` is 0 or below (read as 1) or in 0.001..1000. The others are errors.
 """
 
 from __future__ import annotations
@@ -58,7 +65,7 @@ import numpy as np
 
 from raytracer.errors import Location, SceneError
 from raytracer.files import FileAccess, read_regular
-from raytracer.limits import MAX_INCLUDE_BYTES
+from raytracer.limits import MAX_INCLUDE_BYTES, MAX_INDEX, MIN_INDEX, check_magnitude
 from raytracer.scene import model
 
 __all__ = [
@@ -252,8 +259,19 @@ def parse_mtl(
         values = tokens[1:]
         if key in ("Kd", "Ks"):
             current[key.lower()] = _color(values, key, where, file, number)
+            far = _far_channel(current[key.lower()])
+            if far is not None:
+                note(
+                    f"far {key}",
+                    f"{key} {far:g} (material {current['name']!r}) is far outside 0..1 (a"
+                    f" colour is the fraction of the light each channel passes on): pixels"
+                    f" {'clip to full colour' if far > 0 else 'go dark and clip at black'}"
+                    f" where it acts; other such {key} values of this library are not noted",
+                    where,
+                )
         elif key in ("Ns", "d", "Tr", "Ni"):
             current[key.lower()] = _scalar(values, key, where, file, number)
+            _check_scalar(key, current[key.lower()], Location(file, number, values[0][1]))
         elif key == "map_Kd":
             name, name_at, options = _map_file(values, where)
             if options:
@@ -281,8 +299,34 @@ def _numbers(values, key: str, where: Location, file: str, number: int) -> list[
         value = float(text)
         if not np.isfinite(value):
             raise SceneError(f"{key} value {text} is too large", Location(file, number, col))
+        check_magnitude(value, Location(file, number, col), f"{key} value")
         out.append(value)
     return out
+
+
+# A colour channel beyond these is far enough out of 0..1 to be a slip (as a
+# scene's coefficients: raytracer.scene.materials.COEFFICIENT_LIMIT).
+_CHANNEL_LIMIT = 10.0
+
+
+def _far_channel(color: tuple[float, float, float]) -> float | None:
+    """The first channel far outside 0..1 (below 0 or above 10), or None."""
+    return next((c for c in color if not 0.0 <= c <= _CHANNEL_LIMIT), None)
+
+
+def _check_scalar(key: str, value: float, where: Location) -> None:
+    """Refuse ``Ns``, ``d``, ``Tr`` or ``Ni`` outside its range (module notes)."""
+    if key == "Ns" and value < 0:
+        raise SceneError(f"Ns (the highlight exponent) must not be negative, got {value:g}", where)
+    if key in ("d", "Tr") and not 0.0 <= value <= 1.0:
+        what = "d (dissolve: 1 is opaque)" if key == "d" else "Tr (transparency: 0 is opaque)"
+        raise SceneError(f"{what} must be in 0..1, got {value:g}", where)
+    if key == "Ni" and value > 0 and not MIN_INDEX <= value <= MAX_INDEX:
+        raise SceneError(
+            f"Ni (the index of refraction) {value:g} is outside the supported"
+            f" {MIN_INDEX:g}..{MAX_INDEX:g} (0 reads as 1; glass is about 1.5)",
+            where,
+        )
 
 
 def _color(values, key, where, file, number) -> tuple[float, float, float]:

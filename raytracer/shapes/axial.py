@@ -38,6 +38,7 @@ from raytracer.shapes.axial_kernel import (
     surface,
 )
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes.ranges import check_length
 
 __all__ = [
     "AxialCollector",
@@ -265,8 +266,10 @@ def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
     Raises
     ------
     SceneError
-        A radius that is not positive, a top equal to the bottom, or a radius and
-        height so unlike that the solid is flat; located at the sub-command.
+        A radius that is not positive, a top equal to the bottom, a radius or
+        height below the supported size (:mod:`raytracer.shapes.ranges`), or a
+        radius and height so unlike that the solid is flat; located at the
+        sub-command.
     """
     from raytracer.scene.parser import MATERIAL, Arity
 
@@ -281,6 +284,7 @@ def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
     radius = float(subs["radius"].values[0]) if "radius" in subs else 1.0
     if not radius > 0:
         raise SceneError(f"a {noun}'s radius must be positive, got {radius:g}", where("radius"))
+    check_length(radius, f"a {noun}'s radius", where("radius"))
     bottom = tuple(float(v) for v in subs["bottom"].values) if "bottom" in subs else (0.0, 0.0, 0.0)
     top = tuple(float(v) for v in subs["top"].values) if "top" in subs else (0.0, 1.0, 0.0)
     height = math.dist(bottom, top)
@@ -289,6 +293,7 @@ def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
             f"a {noun}'s top and bottom are the same point {top}: it has no height",
             where("top", "bottom"),
         )
+    check_length(height, f"a {noun}'s height (from bottom to top)", where("top", "bottom"))
     if not math.isfinite(height) or max(radius / height, height / radius) > _MAX_ASPECT:
         raise SceneError(
             f"a {noun} of radius {radius:g} and height {height:g} is too flat or too thin to place",

@@ -27,6 +27,7 @@ from raytracer import transforms
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import lens_kernel, registry
 from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes.ranges import check_length
 
 __all__ = ["Lens", "LensSet", "Lenses", "read_lens"]
 
@@ -51,7 +52,9 @@ def read_lens(reader, node, name: str) -> Lens:
     Raises
     ------
     SceneError
-        A radius that is not positive, a width outside ``(0, 2r]``, or no material.
+        A radius that is not positive, a width outside ``(0, 2r]``, a radius or
+        width below the supported size (:mod:`raytracer.shapes.ranges`), or no
+        material.
     """
     from raytracer.scene.parser import MATERIAL, Arity
 
@@ -64,6 +67,7 @@ def read_lens(reader, node, name: str) -> Lens:
             raise SceneError(
                 f"a lens's radius must be positive, got {radius:g}", subs["radius"].where
             )
+        check_length(radius, "a lens's radius", subs["radius"].where)
     if "width" in subs:
         width = float(subs["width"].values[0])
         where = subs["width"].where
@@ -75,6 +79,7 @@ def read_lens(reader, node, name: str) -> Lens:
             f"a lens's width must be in (0, 2 radius] = (0, {2 * radius:g}], got {width:g}{given}",
             where,
         )
+    check_length(width, "a lens's width", where)
     material = reader.material_ref(subs, "lens", name, node)
     return Lens(name=name, radius=radius, width=width, material=material, where=node.open)
 

@@ -46,6 +46,7 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import quadric_kernel, registry
 from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes.ranges import check_length
 
 __all__ = ["Quadric", "QuadricSet", "Quadrics", "is_convex", "range_in_box", "read_quadric"]
 
@@ -88,6 +89,7 @@ def read_quadric(reader, node, name: str) -> Quadric:
                 "a quadric's coefficients must not all be zero (every point would be on it)",
                 subs["coeffs"].where,
             )
+        coeffs = _rescaled(coeffs)
     if "bounds" in subs:
         sub = subs["bounds"]
         bounds = tuple(float(v) for v in sub.values)
@@ -99,6 +101,8 @@ def read_quadric(reader, node, name: str) -> Quadric:
                     f" got {bounds[axis]:g} and {bounds[axis + 3]:g}",
                     getattr(token, "where", sub.where),
                 )
+            side = bounds[axis + 3] - bounds[axis]
+            check_length(side, f"a quadric's box side along {'xyz'[axis]}", sub.where)
     material = reader.material_ref(subs, "quadric", name, node)
     low, high = range_in_box(coeffs, bounds[:3], bounds[3:])
     if low > 0 or high < 0:
@@ -108,6 +112,21 @@ def read_quadric(reader, node, name: str) -> Quadric:
             node.open,
         )
     return Quadric(name=name, coeffs=coeffs, bounds=bounds, material=material, where=node.open)
+
+
+def _rescaled(coeffs: tuple[float, ...]) -> tuple[float, ...]:
+    """Tiny coefficients scaled up by a power of two (exact): the same surface.
+
+    The equation is homogeneous, so ``2^k Q = 0`` is ``Q = 0``; coefficients of
+    1e-300 would otherwise underflow in the kernel's products (and in the check
+    that the box holds a point of the surface). Ordinary coefficients are kept
+    as they are.
+    """
+    largest = max(abs(c) for c in coeffs)
+    if largest >= 2.0**-64:
+        return coeffs
+    shift = -math.frexp(largest)[1]
+    return tuple(math.ldexp(c, shift) for c in coeffs)
 
 
 def _symmetric(coeffs) -> tuple[NDArray, NDArray, float]:

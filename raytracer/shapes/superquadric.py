@@ -34,6 +34,7 @@ from raytracer.errors import Location, SceneError
 from raytracer.shapes import registry
 from raytracer.shapes import superquadric_kernel as kernel
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes.ranges import MIN_EXPONENT
 
 __all__ = ["SuperquadricDefinition", "SuperquadricSet", "Superquadrics", "support"]
 
@@ -254,6 +255,12 @@ def read_superquadric(reader, node, name: str) -> SuperquadricDefinition:
                 where = getattr(token, "where", sub.where)
                 raise SceneError(
                     f"superquadric exponent {label} = {value:g} is outside (0, 4]", where
+                )
+            if value < MIN_EXPONENT:  # the shape is a box already; 2/e would overflow
+                raise SceneError(
+                    f"superquadric exponent {label} = {value:g} is smaller than the supported"
+                    f" {MIN_EXPONENT:g}, where the shape is already a box (docs/robustness.md)",
+                    getattr(token, "where", sub.where),
                 )
     material = reader.material_ref(subs, "superquadric", name, node)
     return SuperquadricDefinition(name, e, n, material, node.open)

@@ -41,6 +41,7 @@ from raytracer import transforms
 from raytracer.errors import Location, SceneError
 from raytracer.shapes import registry, torus_kernel
 from raytracer.shapes.base import Surface, affine_inverses, box_extent, cast_floats
+from raytracer.shapes.ranges import check_length
 
 __all__ = ["Tori", "Torus", "TorusSet", "read_torus"]
 
@@ -254,6 +255,9 @@ def read_torus(reader, node, name: str) -> Torus:
         where = subs["major"].where if "major" in subs else node.open
         hint = " (with 0 the torus is a sphere counted twice: use a Sphere)" if major == 0 else ""
         raise SceneError(f"a torus's major radius must be positive, got {major:g}{hint}", where)
+    for value, key in ((major, "major"), (minor, "minor")):
+        where = subs[key].where if key in subs else node.open
+        check_length(value, f"a torus's {key} radius", where)
     if minor < THINNEST * major:
         where = subs["minor"].where if "minor" in subs else node.open
         reader.warn(

@@ -771,8 +771,9 @@ def test_definition_needs_a_name():
     ],
 )
 def test_numbers(text, value):
-    # mtn, which takes any value (a coefficient such as ma warns outside 0..10).
-    assert defs(f"(Material m (mtn {text}))")["m"].mtn == value
+    # msm, which takes any value (a coefficient such as ma warns outside 0..10, and an
+    # index of refraction mtn has a range of its own).
+    assert defs(f"(Material m (msm {text}))")["m"].msm == value
 
 
 @pytest.mark.parametrize(
