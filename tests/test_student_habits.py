@@ -249,7 +249,9 @@ def test_auto_chooses_berkeley_for_k_keywords_and_notes_why_and_how_to_override(
         "t.scd:2:2: reading (type k) of lights in the Berkeley numbering (0 directional,"
         " 1 point, 2 spot, 3 ambient), the rule for files whose materials use the Berkeley"
         " keywords ka kd ks ... (here 'ka'); --dialect stanford (dialect='stanford') reads"
-        " the types as 0 ambient, 1 directional, 2 point, 3 area"
+        " the types as 0 ambient, 1 directional, 2 point, 3 area; a file written for the"
+        " raycaster assignment, which had no reflections, renders as meant with --depth 0"
+        " (mr defaults to ks)"
     )
 
 
@@ -317,7 +319,11 @@ def test_dunkit_with_k_keywords_renders_as_the_course_file_with_dialect_stanford
     assert run(capsys, course, b, *size) == (0, "")
     np.testing.assert_array_equal(np.load(a), np.load(b))
     code, err = run(capsys, student, c, *size)
-    assert code == 0 and "note:" in err and not np.array_equal(np.load(c), np.load(b))
+    # Its lights are named amb (type 0), dir (type 1), pt (type 2): a warning says so,
+    # in place of the note every Berkeley file gets.
+    assert code == 0 and not np.array_equal(np.load(c), np.load(b))
+    assert err.count("\n") == 1 and ": warning: light 'amb' is (type 0)" in err
+    assert err.rstrip().endswith("render with --dialect stanford if they are right")
 
 
 # --------------------------------------------------------------------------------------

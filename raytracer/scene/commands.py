@@ -78,6 +78,11 @@ _LIGHT_KEYS = {
     # (angularfalloff .) reads as 0.
     "angularfalloff": Arity("x", 1, 1, malformed=0.0),
 }
+# A light brighter than this in some channel, with nothing to make it fainter
+# (ambient and directional lights, or falloff 0), clips every surface it lights:
+# warned about, as a material's coefficients far above 1 are.
+BRIGHT_LIGHT = 10.0
+_UNFALLING = (LightKind.AMBIENT, LightKind.DIRECTIONAL)
 # The side of an area light that gives none (a student's default offset of 0.15).
 DEFAULT_AREA_SIZE = 0.3
 _CAMERA_KEYS = dict.fromkeys(("perspective", "l", "r", "b", "t", "n", "f"), _ONE)
@@ -129,6 +134,14 @@ def read_light(reader: CommandReader, node: _List, name: str) -> Light:
             " black in .png, .jpg and .ppm images, kept in .npy)",
             subs["color"].where,
         )
+    falloff = float(subs["falloff"].values[0]) if "falloff" in subs else 0.0
+    if max(color) > BRIGHT_LIGHT and (falloff == 0.0 or kind in _UNFALLING):
+        reader.warn(
+            f"light {name!r} has the colour {' '.join(f'{c:g}' for c in color)}, far above 1,"
+            " and nothing makes it fainter with distance (no falloff): every surface it"
+            " lights will clip to full colour",
+            subs["color"].where,
+        )
     deaddistance = 0.1
     if "deaddistance" in subs:
         deaddistance = float(subs["deaddistance"].values[0])
@@ -140,7 +153,7 @@ def read_light(reader: CommandReader, node: _List, name: str) -> Light:
         name=name,
         kind=kind,
         color=(float(color[0]), float(color[1]), float(color[2])),
-        falloff=float(subs["falloff"].values[0]) if "falloff" in subs else 0.0,
+        falloff=falloff,
         deaddistance=deaddistance,
         where=node.open,
         size=area_size(reader, subs, name),
@@ -175,6 +188,15 @@ def read_camera(reader: CommandReader, node: _List, name: str) -> Camera:
         for key, default in defaults.items()
     }
     check_viewport(reader, subs, values, name, node)
+    if "n" in subs and values["n"] < 0:
+        n = values["n"]
+        reader.warn(
+            f"camera {name!r} has a negative near distance (n {n:g}): its viewport, at"
+            f" z = -n = {-n:g}, is behind the eye, so it looks along +z instead of -z and"
+            " the image comes out mirrored left to right; n is the viewport's distance in"
+            " front of the eye (the course's scenes use (n 3))",
+            subs["n"].where,
+        )
     return Camera(name=name, where=node.open, **values)
 
 

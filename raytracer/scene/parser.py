@@ -52,6 +52,7 @@ from pathlib import Path
 from raytracer.errors import Location, SceneError, SceneWarning
 from raytracer.files import FileAccess, read_regular
 from raytracer.limits import MAX_MAGNITUDE, MAX_SCENE_BYTES, check_magnitude
+from raytracer.scene import light_names, two_d
 from raytracer.scene.expressions import evaluate
 from raytracer.scene.lexer import Token, TokenKind, decode, iter_tokens
 from raytracer.scene.model import (
@@ -198,6 +199,28 @@ _OVERRIDE = (
 )
 
 
+def _light_type(command: _List) -> list[tuple[str, float, Location]]:
+    """``[(name, k, where)]`` of a ``(Light name (type k) ...)`` with a plain number k."""
+    if len(command.items) < 2 or not isinstance(command.items[1], Token):
+        return []
+    for item in command.items[2:]:
+        if isinstance(item, _List) and _head(item) == "type" and len(item.items) == 2:
+            value = item.items[1]
+            try:
+                return [(command.items[1].text, float(value.text), value.where)]
+            except (AttributeError, ValueError):
+                return []
+    return []
+
+
+# Berkeley files of the earlier raycaster assignment had no reflections, but mr
+# defaults to ks (as ms): they come out mirror-like unless bounces are off.
+_RAYCASTER = (
+    "a file written for the raycaster assignment, which had no reflections, renders as"
+    " meant with --depth 0 (mr defaults to ks)"
+)
+
+
 def _detect_dialect(
     commands: list[_List], warn: Callable[[str, Location], None]
 ) -> tuple[str, str]:
@@ -209,7 +232,10 @@ def _detect_dialect(
     warning says so instead).
     """
     first: dict[str, tuple[Location, str]] = {}
+    lights: list[tuple[str, float, Location]] = []  # (name, type, where), for light_names
     for command in commands:
+        if _head(command) == "Light":
+            lights.extend(_light_type(command))
         if _head(command) != "Material":
             continue
         for item in command.items[2:]:
@@ -220,6 +246,9 @@ def _detect_dialect(
             if family is not None and family not in first:
                 first[family] = (item.open, key)
     if "berkeley" not in first:
+        found = light_names.contradiction(lights, "stanford")
+        if found is not None:
+            warn(*found)
         return "stanford", ""
     if "stanford" in first:
         later = max((where for where, _ in first.values()), key=lambda w: (w.line, w.col))
@@ -231,10 +260,14 @@ def _detect_dialect(
         )
         return "berkeley", ""
     where, key = first["berkeley"]
+    found = light_names.contradiction(lights, "berkeley")
+    if found is not None:  # the names say the numbering is wrong: a warning instead
+        warn(*found)
+        return "berkeley", ""
     note = (
         f"{where}: reading (type k) of lights in the Berkeley numbering (0 directional,"
         " 1 point, 2 spot, 3 ambient), the rule for files whose materials use the Berkeley"
-        f" keywords ka kd ks ... (here {key!r}); {_OVERRIDE}"
+        f" keywords ka kd ks ... (here {key!r}); {_OVERRIDE}; {_RAYCASTER}"
     )
     return "berkeley", note
 
@@ -612,6 +645,9 @@ def _parse(
     if dialect not in DIALECTS:
         raise ValueError(f"dialect must be one of {', '.join(DIALECTS)}, got {dialect!r}")
     commands = _build_tree(iter_tokens(text, file))
+    flat = two_d.looks_2d(commands)
+    if flat is not None:  # before any command is read: the first error says so
+        raise SceneError(two_d.MESSAGE, flat)
     pending: list[str] = []
 
     def warn(message: str, where: Location) -> None:
