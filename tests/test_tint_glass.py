@@ -19,6 +19,7 @@ from test_refraction import COMMON, INLINE, INLINE_SIZE, compare
 
 import raytracer
 from raytracer.cli import build_parser, main, settings_of
+from raytracer.integrator import TERMS
 from raytracer.plan import make_plan
 from raytracer.scene import parse_scene
 from raytracer.settings import RenderSettings
@@ -178,3 +179,21 @@ def test_the_study_renders_every_setting_and_its_reference_tinted(tmp_path: Path
         ).rows
         row = next(r for r in rows if r["knob"] == "spp" and r["spp"] == 4)
         assert (row["max_abs"] == 0.0) == exact
+
+
+def test_tinted_terms_add_up_and_the_exhaustive_plan_changes_nothing():
+    scene = scene_of("coloured_balls")
+    settings = dict(size=(12, 12), spp=1, tint_glass=True)
+    beauty = raytracer.render(scene, **settings)
+    terms = raytracer.render_terms(scene, **settings)
+    np.testing.assert_allclose(sum(terms[name] for name in TERMS), beauty, rtol=0, atol=1e-12)
+    assert terms["refraction"].max() > 0.01
+    exhaustive = raytracer.render(scene, exhaustive=True, **settings)
+    np.testing.assert_allclose(exhaustive, beauty, rtol=0, atol=1e-12)
+
+
+def test_tinted_float32_stays_within_2_of_255_of_float64():
+    scene = scene_of("tint_through_tint")
+    f64 = raytracer.render(scene, size=(16, 16), spp=1, tint_glass=True)
+    f32 = raytracer.render(scene, size=(16, 16), spp=1, tint_glass=True, dtype=np.float32)
+    assert np.mean(np.abs(f32 - f64).max(axis=-1) > 2 / 255) <= 0.005
