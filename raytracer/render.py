@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from raytracer.aggregate import Aggregate
 from raytracer.camera import BLOCK, Tile
 from raytracer.errors import RenderWarning
+from raytracer.headroom import check_headroom
 from raytracer.integrator import TERMS, render_tile
 from raytracer.interrupts import held, worker_init
 from raytracer.limits import check_float32_range
@@ -181,6 +182,7 @@ def prepare_job(
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
     plan = make_plan(world, settings)
+    check_headroom(world, plan, settings.dtype)
     stats = stats if stats is not None else Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.

@@ -440,3 +440,53 @@ def test_headline_cases_in_a_subprocess(tmp_path, kind, has):
     assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
     assert_clean(done.stderr)
     assert has in done.stderr
+
+
+# --------------------------------------------------------------------------------------
+# Numbers that compound: in range one by one, beyond it bounce after bounce
+
+MIRRORS = """(Camera cam (l -.5) (r .5) (b -.5) (t .5) (n 1))
+(Light amb (type 0) (color 1 1 1))
+(Material m (color 1 1 1) (ma 1) (ml .7) (ms .2) (msp 10) (mr {mr}))
+(Sphere s (material m))
+(G g (I c cam) (I a amb) (I s1 s (S 10 10 .5) (T 0 0 -3)) (I s2 s (S 10 10 .5) (T 0 0 3)))
+(Render g)
+"""
+
+
+def test_mirrors_that_compound_beyond_float64_are_refused_naming_depth(capsys, tmp_path):
+    path = tmp_path / "mirrors.scd"
+    path.write_text(MIRRORS.format(mr="1e49"))
+    out = tmp_path / "o.npy"
+    code, err = run(capsys, path, out, "--size", "8x8", "--spp", "1", "--depth", "10")
+    assert code == 1 and not out.exists(), err
+    assert_clean(err)
+    lines = err.splitlines()
+    assert len(lines) == 2 and "(mr 1e+49)" in lines[0]  # the coefficient's own warning
+    assert lines[1].startswith(f"raytracer: {path}: this scene's numbers could compound")
+    assert "over 10 bounces reach about 1e" in lines[1] and "lower --depth" in lines[1]
+    # Two bounces stay inside float64: the render goes on (its pixels are huge, as warned).
+    code, err = run(capsys, path, out, "--size", "8x8", "--spp", "1", "--depth", "2")
+    assert code == 0 and "could compound" not in err
+    assert_clean(err)
+    # Ordinary mirrors compound to nothing whatever the depth.
+    path.write_text(MIRRORS.format(mr=".9"))
+    quiet(capsys, path, "--depth", "40")
+
+
+def test_mtl_speculars_that_compound_are_refused_before_rendering(capsys, tmp_path):
+    # Ks 1e49 is mr 1e49 in an MTL material (mr defaults to ms).
+    path = mtl_scene(tmp_path, "Ks 1e49")
+    code, err = run(capsys, path, tmp_path / "o.png", "--size", "8x8", "--depth", "8")
+    assert code == 1 and "could compound beyond float64" in err, err
+    assert_clean(err)
+
+
+def test_float32_products_are_bounded_by_float32(capsys, tmp_path):
+    # Each number is inside float32's range, their product is not.
+    path = far_light(tmp_path, "1 2 0", "1e17 1e17 1e17")
+    path.write_text(path.read_text().replace("(ml .7)", "(ml 1e9)"))
+    code, err = run(capsys, path, tmp_path / "o.png", "--size", "8x8", "--dtype", "float32")
+    assert code == 1 and "could compound beyond float32" in err, err
+    assert "render in float64 (the default)" in err
+    assert_clean(err)
