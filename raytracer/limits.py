@@ -54,6 +54,11 @@ MIN_SIZE = 1e-50
 # cast (check_float32_range).
 F32_MAX_MAGNITUDE = 1e18
 F32_MIN_SIZE = 1e-12
+# And no primitive smaller than this fraction of the scene's extent: the kernels
+# work in each primitive's own frame, where the scene's coordinates are divided
+# by its size, and fourth powers of those overflow float32 from a ratio of about
+# 1e9 (a cylinder of 1e-10 four units from the eye does).
+F32_MAX_RATIO = 1e8
 
 # The indices of refraction a material may give (mtn in a scene, Ni in an MTL
 # library), apart from 0 and below, which read as 1: the ratio eta of two of them
@@ -114,7 +119,9 @@ def check_magnitude(value: float, where: Location | None, what: str = "number") 
         )
 
 
-def check_float32_range(largest: float, smallest: float, source: str) -> None:
+def check_float32_range(
+    largest: float, smallest: float, source: str, *, scale: float = 0.0
+) -> None:
     """Refuse a float32 render of a scene beyond float32's supported range.
 
     Parameters
@@ -125,6 +132,9 @@ def check_float32_range(largest: float, smallest: float, source: str) -> None:
         The size of its smallest primitive (0: none).
     source : str
         The scene's name, for the message.
+    scale : float
+        The largest world coordinate, against which ``smallest`` is compared
+        (:data:`F32_MAX_RATIO`).
 
     Raises
     ------
@@ -149,6 +159,13 @@ def check_float32_range(largest: float, smallest: float, source: str) -> None:
             f"{source}: --dtype float32 cannot hold this scene: its smallest primitive is"
             f" {smallest:.3g} across, below the {F32_MIN_SIZE:g} float32 supports"
             " (docs/robustness.md); use float64 (the default)"
+        )
+    if smallest > 0 and scale > F32_MAX_RATIO * smallest:
+        raise ValueError(
+            f"{source}: --dtype float32 cannot hold this scene: its smallest primitive is"
+            f" {smallest:.3g} across where its coordinates reach {scale:.3g}, a ratio beyond"
+            f" the {F32_MAX_RATIO:g} float32 supports (docs/robustness.md); use float64 (the"
+            " default)"
         )
 
 

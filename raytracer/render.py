@@ -177,7 +177,8 @@ def prepare_job(
     world = as_world(scene)
     if settings.dtype == np.float32:
         # Before the cast, which would itself overflow out of float32's range.
-        check_float32_range(float32_reach(world), world.smallest_feature(), world.source)
+        reach, feature = float32_reach(world), world.smallest_feature()
+        check_float32_range(reach, feature, world.source, scale=world.coordinate_scale())
     world = world.astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)

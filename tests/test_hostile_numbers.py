@@ -204,6 +204,16 @@ def test_float32_refuses_a_scene_smaller_than_it_resolves(capsys, tmp_path):
     one_error(capsys, path, "--dtype", "float32", at="", has="smallest primitive is 1e-40 across")
 
 
+@pytest.mark.parametrize("kind", ["Cylinder", "Cone", "Lens", "Sphere", "Torus"])
+def test_float32_refuses_a_primitive_tiny_against_the_scene(capsys, tmp_path, kind):
+    # 1e-10 across, four units from the eye: its own frame's coordinates reach 4e10, whose
+    # fourth powers overflow float32. float64 renders it.
+    path = scene_file(tmp_path, f"({kind} obj (material m))", "(S 1e-10 1e-10 1e-10)")
+    err = one_error(capsys, path, "--dtype", "float32", at="", has="a ratio beyond the 1e+08")
+    assert "use float64 (the default)" in err
+    quiet(capsys, path)
+
+
 def test_float32_renders_a_large_scene_inside_its_range(capsys, tmp_path):
     # Everything scaled by 1e15: inside float32's range, the same picture as float64.
     path = tmp_path / "large.scd"
