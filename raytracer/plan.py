@@ -57,6 +57,8 @@ class Plan:
     exhaustive : bool
         Also skip nothing ray by ray: shadow rays from every hit to every light,
         bounces from every hit (with weight 0 where ``mr = 0``).
+    tint : bool
+        Tinted glass: throughputs and transparent shadows are per channel.
     """
 
     ambient: bool
@@ -96,7 +98,8 @@ class Plan:
         )
         if self.spot:  # the kind only students' Berkeley files have: named when there
             lights += f", {len(self.spot)} spot"
-        return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
+        tinted = ", tinted glass" if self.tint else ""
+        return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth}{tinted})"
 
 
 def make_plan(world: World, settings: RenderSettings) -> Plan:

@@ -135,6 +135,8 @@ def test_the_plan_tints_only_when_asked_and_something_is_transparent():
     assert not make_plan(world, RenderSettings(tint_glass=True, transmission=False)).tint
     opaque = flatten(parse_scene(COMMON + "(G g (I c cam) (I li lights) (I o room)) (Render g)"))
     assert not make_plan(opaque, RenderSettings(tint_glass=True)).tint
+    assert str(make_plan(world, RenderSettings(tint_glass=True))).endswith(", tinted glass)")
+    assert "tinted" not in str(make_plan(world, RenderSettings()))
 
 
 def test_the_command_line_option_reaches_the_settings_and_the_stats(tmp_path: Path):
