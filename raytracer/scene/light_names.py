@@ -21,6 +21,8 @@ True
 
 from __future__ import annotations
 
+import re
+
 from raytracer.errors import Location
 
 __all__ = ["NUMBERING", "contradiction", "kind_of_name"]
@@ -30,7 +32,8 @@ NUMBERING = {
     "stanford": {0: "ambient", 1: "directional", 2: "point", 3: "area"},
     "berkeley": {0: "directional", 1: "point", 2: "spot", 3: "ambient"},
 }
-# Name prefixes that say a light's kind (lower case); other names say nothing.
+# Prefixes of a name's words that say a light's kind (lower case); other names
+# say nothing.
 _PREFIXES = (
     ("amb", "ambient"),
     ("dir", "directional"),
@@ -45,13 +48,21 @@ _PREFIXES = (
 def kind_of_name(name: str) -> str | None:
     """The light kind a name says (``"amb1"``: ambient), or None.
 
+    A word of the name (a run of letters) that starts with a kind's prefix says
+    that kind; the first such word counts.
+
     Examples
     --------
-    >>> kind_of_name("Ambient"), kind_of_name("pt2"), kind_of_name("sunlt")
-    ('ambient', 'point', None)
+    >>> kind_of_name("Ambient"), kind_of_name("pt2"), kind_of_name("light_dir")
+    ('ambient', 'point', 'directional')
+    >>> kind_of_name("sunlt"), kind_of_name("lamp")
+    (None, None)
     """
-    low = name.lower()
-    return next((kind for prefix, kind in _PREFIXES if low.startswith(prefix)), None)
+    for word in re.findall(r"[a-z]+", name.lower()):
+        kind = next((kind for prefix, kind in _PREFIXES if word.startswith(prefix)), None)
+        if kind is not None:
+            return kind
+    return None
 
 
 def contradiction(
