@@ -433,3 +433,80 @@ def assert_error(done, *, status=1, starts: str | None = None, has: str = "") ->
 
 def leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.rglob("*") if p.name.endswith(".part"))
+
+
+# --------------------------------------------------------------------------------------
+# Glass scenes against the reference tracer (refraction and tinted glass)
+
+INLINE_SIZE = (20, 20)  # the inline scenes, every pixel
+
+
+def compare(scene, size, *, pixels=None, spp=4, depth=3, **options) -> np.ndarray:
+    """Render with both tracers and check the issue's bar; return the per-pixel differences.
+
+    ``pixels`` (a list of ``(x, y)``) limits the comparison, and the reference's work, to
+    those pixels; the renderer's whole image is checked for NaN. ``options`` go to both.
+    """
+    reference = reference_tracer.render_reference(
+        scene, size=size, spp=spp, depth=depth, pixels=pixels, **options
+    )
+    image = raytracer.render(scene, size=size, spp=spp, depth=depth, **options)
+    assert reference.max() > 0.05, "the scene must show something"
+    return check_against_reference(image, reference, size, pixels)
+
+
+COMMON = """
+(Camera cam (l -.5) (r .5) (b -.5) (t .5) (n 1))
+(Light amb (type 0) (color .2 .2 .25))
+(Light lamp (type 2) (color 4 4 4) (falloff 1) (deaddistance .5))
+(Light sun (type 1) (color .5 .5 .45))
+(Material glass (color .9 .95 1) (ma 0) (ml .05) (ms .5) (msp 60) (msm 0) (mr .1)
+  (mt .85) (mtn 1.5))
+(Material water (color .8 .9 1) (ma .02) (ml .1) (ms .3) (msp 30) (mr 0) (mt .7) (mtn 1.33))
+(Material flint (color 1 1 1) (ma 0) (ml 0) (ms .4) (msp 80) (mr .05) (mt .9) (mtn 2.4))
+(Material crystal (color .9 1 .95) (ma .1) (ml 0) (ms .3) (msp 50) (mr 0) (mt .9) (mtn 1.6))
+(Material red (color .9 .2 .15) (ma .2) (ml .7) (ms .2) (msp 20) (mr 0))
+(Material green (color .2 .8 .3) (ma .2) (ml .6) (ms .3) (msp 40) (mr 0))
+(Material blue (color .2 .3 .9) (ma .2) (ml .6) (ms .1) (msp 10) (mr 0))
+(Material stone (color .8 .75 .6) (ma .3) (ml .6) (ms 0) (mr 0))
+(Sphere glass_ball (material glass))
+(Sphere water_ball (material water))
+(Sphere flint_ball (material flint))
+(Sphere crystal_ball (material crystal))
+(Sphere red_ball (material red))
+(Sphere green_ball (material green))
+(Sphere blue_ball (material blue))
+(Sphere stone_ball (material stone))
+(G room (I f stone_ball (S 50 50 50) (T 0 -51.2 -5)) (I w stone_ball (S 50 50 50) (T 0 0 -62))
+  (I r red_ball (S .5 .5 .5) (T -.4 -.2 -7.5)) (I gr green_ball (S .7 .7 .7) (T 1.3 -.4 -8))
+  (I b blue_ball (S .4 .4 .4) (T -1.3 .7 -7)))
+(G lights (I a amb) (I l lamp (T 1 3 -1)) (I d sun (R -40 1 0 0) (R 20 0 1 0)))
+"""
+
+
+INLINE = {
+    # A glass ball and a water ball before the room: both bend it, both cast lighter shadows.
+    "glass_balls": """
+(G g (I c cam) (I li lights) (I o room)
+  (I g1 glass_ball (S .8 .8 .8) (T -.5 -.2 -4)) (I g2 water_ball (S .6 .6 .6) (T .9 .3 -5)))
+""",
+    # A flattened, tilted ellipsoid of index 2.4: much of what enters it is totally
+    # reflected at its far side.
+    "tir_ellipsoid": """
+(G g (I c cam) (I li lights) (I o room)
+  (I e flint_ball (S 1.6 .5 .9) (R 35 0 0 1) (R 20 1 0 0) (T 0 0 -4.5)))
+""",
+    # A water ball seen through a glass ball, off the axis so both are also seen apart.
+    "glass_through_glass": """
+(G g (I c cam) (I li lights) (I o room)
+  (I g1 glass_ball (T -.2 0 -3.5)) (I g2 water_ball (S .5 .5 .5) (T .6 .2 -6)))
+""",
+    # The camera inside a ball of index 1.6, off its centre: about half the camera rays meet
+    # the wall past the critical angle (sin up to .76/1.15 > 1/1.6). A water ball outside.
+    # No mirror term: the rays trapped inside are costly enough for the reference.
+    "camera_inside_glass": """
+(G g (I c cam) (I li lights) (I o room)
+  (I shell crystal_ball (S 1.15 1.15 1.15) (T .7 0 -.3))
+  (I g2 water_ball (S .6 .6 .6) (T -.7 .2 -5)))
+""",
+}

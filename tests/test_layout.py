@@ -49,6 +49,16 @@ KNOWN_CYCLES: dict[tuple[str, ...], str] = {
     ): "the readers of commands and materials use the parser's reader toolkit",
     ("raytracer.shapes.mesh_set", "raytracer.shapes.triangles"): "TriangleShapes lives"
     " in mesh_set, away from TriangleSet",
+    (
+        "raytracer.shapes.axial",
+        "raytracer.shapes.cone",
+        "raytracer.shapes.cylinder",
+        "raytracer.shapes.lens",
+        "raytracer.shapes.quadric",
+        "raytracer.shapes.ranges",
+        "raytracer.shapes.superquadric",
+        "raytracer.shapes.torus",
+    ): "ranges.py checks the section 9 kinds' numbers in one place, and the kinds call it",
 }
 KNOWN_PRIVATE: dict[str, str] = {
     "raytracer.scene.parser": "the reader toolkit (_ONE, _RGB, _List, _Item, _head, _noun,"
@@ -223,6 +233,12 @@ TESTED_ELSEWHERE = {
     " tests/cli/test_hostile_inputs.py",
     "raytracer.core.startup": "tests/core/test_interrupts.py interrupts python -m raytracer"
     " while it starts",
+    "raytracer.integrator.headroom": "renders refused for their numbers' products, in"
+    " tests/cli/test_hostile_numbers.py",
+    "raytracer.scene.light_names": "the dialect warnings, in tests/cli/test_hostile_numbers.py",
+    "raytracer.scene.two_d": "2D scene files, in tests/cli/test_hostile_numbers.py",
+    "raytracer.shapes.ranges": "every kind's located range errors, in"
+    " tests/cli/test_hostile_numbers.py",
     "raytracer.jobs.cluster_address": "the handshake against loopback servers, in"
     " tests/cli/test_hostile_inputs.py",
     "raytracer.scene.commands": "read through parse_scene in tests/scene/test_parser.py",

@@ -25,9 +25,11 @@ from numpy.typing import NDArray
 from raytracer.accel.aggregate import Aggregate
 from raytracer.core.errors import RenderWarning
 from raytracer.core.interrupts import held, worker_init
+from raytracer.core.limits import check_float32_range
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
 from raytracer.integrator.camera import BLOCK, Tile
+from raytracer.integrator.headroom import check_headroom
 from raytracer.integrator.loop import TERMS, render_tile
 from raytracer.integrator.plan import Plan, make_plan
 from raytracer.scene.model import Scene
@@ -203,10 +205,16 @@ def prepare_job(
     stats : Stats or None
         Where the time of building the aggregate is added (as ``"build"``).
     """
-    world = as_world(scene).astype(settings.dtype)
+    world = as_world(scene)
+    if settings.dtype == np.float32:
+        # Before the cast, which would itself overflow out of float32's range.
+        reach, feature = float32_reach(world), world.smallest_feature()
+        check_float32_range(reach, feature, world.source, scale=world.coordinate_scale())
+    world = world.astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
     plan = make_plan(world, settings)
+    check_headroom(world, plan, settings.dtype)
     stats = stats if stats is not None else Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
@@ -225,6 +233,21 @@ def as_world(scene: Scene | World | str | Path) -> World:
 
         scene = load_scene(scene)
     return flatten(scene)
+
+
+def float32_reach(world: World) -> float:
+    """The largest magnitude a float32 render of ``world`` starts from.
+
+    Its coordinates (:meth:`World.coordinate_scale`) and the colours and
+    coefficients of its materials and lights, which multiply into every pixel.
+    """
+    m, lights = world.materials, world.lights
+    values = [world.coordinate_scale()]
+    for column in (m.color, m.ma, m.ml, m.ms, m.mr, m.mt, lights.ambient):
+        values.append(float(np.abs(column).max(initial=0.0)))
+    for name in ("directional_color", "point_color", "spot_color", "area_color"):
+        values.append(float(np.abs(getattr(lights, name)).max(initial=0.0)))
+    return max(values)
 
 
 def warn_if_float32_unsafe(world: World) -> None:

@@ -484,7 +484,12 @@ def test_include_missing_string():
 
 def test_include_with_an_unusable_file_name():
     name = "x" * 5000  # too long for any file system: not found, not an OSError
-    assert_error(MAT + f'(Include mesh "{name}" (material m))', "mesh file 'xxx", 2, 15)
+    assert_error(
+        MAT + f'(Include mesh "{name}" (material m))',
+        "mesh file name 'xxx.*is 5,000 bytes long",
+        2,
+        15,
+    )
 
 
 def test_include_empty_string():
@@ -771,8 +776,9 @@ def test_definition_needs_a_name():
     ],
 )
 def test_numbers(text, value):
-    # mtn, which takes any value (a coefficient such as ma warns outside 0..10).
-    assert defs(f"(Material m (mtn {text}))")["m"].mtn == value
+    # msm, which takes any value (a coefficient such as ma warns outside 0..10, and an
+    # index of refraction mtn has a range of its own).
+    assert defs(f"(Material m (msm {text}))")["m"].msm == value
 
 
 @pytest.mark.parametrize(
