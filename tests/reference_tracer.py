@@ -72,7 +72,6 @@ from raytracer.scene.model import (
     Camera,
     Group,
     Light,
-    LightKind,
     Material,
     Mesh,
     Scene,
@@ -324,6 +323,11 @@ def _object_colour(surface, p: np.ndarray, index: int) -> np.ndarray:
 # surface with ``nearest`` and ``normal`` as _Ball's.
 SURFACES: dict = {}
 
+# Light kinds registered from outside the package (a plugin's test adds its own), by
+# kind name -> place(light, world matrix) -> the point lights it stands for, each
+# (position (3,), colour (3,), falloff, deaddistance).
+LIGHTS: dict = {}
+
 # The kinds of SPEC.md section 9, each re-derived in a module of its own
 # (tests/reference_<kind>.py) that maps its definition type to its place function.
 KIND_MODULES = ("cylinder", "cone", "lens", "quadric", "torus", "superquadric")
@@ -350,13 +354,7 @@ AREA_SIDE = 0.3  # SPEC.md section 8: the side of an area light that gives none
 
 def _is_area_light(light: Light, dialect: str) -> bool:
     """Whether a light is an area light (SPEC.md section 8: the Stanford type 3)."""
-    members = LightKind.__members__
-    area = members.get("AREA")
-    if area is not None and area is not members.get("SPOT"):
-        return light.kind is area
-    # A model without its own member for it reads the Stanford type 3 as SPOT, the slot
-    # the course left for spot lights; the Berkeley dialect's spot light is its type 2.
-    return int(light.kind) == 3 and dialect == "stanford"
+    return light.kind == "area"
 
 
 def _grid_side(samples: int) -> int:
@@ -375,7 +373,7 @@ def area_light_points(light: Light, m: np.ndarray, samples: int) -> list[np.ndar
     ``(a, b)`` row-major, ``a`` along local x. A side of 0 or one sample: the centre alone.
     """
     g = _grid_side(samples)
-    side = float(getattr(light, "size", AREA_SIDE))
+    side = float(light.param("size", AREA_SIDE))
     if side == 0.0 or samples == 1:
         return [_apply(m, np.zeros(3))]
     cells = [((a + 0.5) / g - 0.5) * side for a in range(g)]
@@ -420,17 +418,19 @@ def _build_world(scene: Scene, transmission: bool = True, light_samples: int = 1
                 world.points.append(
                     (position, color / len(points), light.falloff, light.deaddistance)
                 )
-        elif light.kind is LightKind.AMBIENT:
+        elif light.kind in LIGHTS:
+            world.points.extend(LIGHTS[light.kind](light, m))
+        elif light.kind == "ambient":
             world.ambient = world.ambient + color
-        elif light.kind is LightKind.POINT:
+        elif light.kind == "point":
             world.points.append((_apply(m, np.zeros(3)), color, light.falloff, light.deaddistance))
-        elif light.kind is LightKind.DIRECTIONAL:
+        elif light.kind == "directional":
             direction = m[:3, :3] @ np.array([0.0, 0.0, -1.0])  # a vector: w = 0, no translation
             world.directionals.append((direction / np.linalg.norm(direction), color))
-        elif light.kind is LightKind.SPOT:
+        elif light.kind == "spot":
             # SPEC.md section 10: at M(origin), aimed along M(0, 0, -1), normalised.
             axis = m[:3, :3] @ np.array([0.0, 0.0, -1.0])
-            exponent = float(getattr(light, "angularfalloff", 0.0))
+            exponent = float(light.param("angularfalloff", 0.0))
             world.spots.append(
                 (
                     _apply(m, np.zeros(3)),

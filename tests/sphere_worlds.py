@@ -18,7 +18,6 @@ def make_world(world_from_object, dtype=np.float64) -> World:
     w = np.asarray(world_from_object, dtype=np.float64).reshape(-1, 3, 4)
     linear_inv = np.linalg.inv(w[:, :, :3])
     offset = -np.einsum("sij,sj->si", linear_inv, w[:, :, 3])
-    none3 = np.zeros((0, 3))
     world = World(
         shapes=(
             SphereSet(
@@ -28,7 +27,7 @@ def make_world(world_from_object, dtype=np.float64) -> World:
             ),
         ),
         materials=MaterialTable(("m",), np.ones((1, 3)), *[np.zeros(1)] * 8),
-        lights=LightSet(np.zeros(3), none3, none3, none3, none3, np.zeros(0), np.zeros(0)),
+        lights=LightSet(np.zeros(3)),
         camera=CameraRig(*[np.zeros(3)] * 5),
     )
     return world.astype(dtype)

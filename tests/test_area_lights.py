@@ -47,7 +47,7 @@ def check_parsed(scene, given, sides):
     assert not given, f"the scene gave warnings: {given}"
     for name, side in sides.items():
         light = scene.definitions[name]
-        assert getattr(light, "size", None) == pytest.approx(side), f"the side of {name}"
+        assert light.param("size") == pytest.approx(side), f"the side of {name}"
 
 
 def compare(scene, size, sides, given=(), *, pixels=None, spp=4, depth=3, light_samples=16):

@@ -132,7 +132,7 @@ def test_shadow_rays_in_a_room_are_answered_as_by_brute_force(half, ratio_exp, i
 
 def walls_of(world):
     """The wall ids of a world, with the eye and the point lights as the aggregate counts."""
-    points = np.concatenate([world.camera.eye[None], world.lights.point_position])
+    points = np.concatenate([world.camera.eye[None], world.lights.positions()])
     return wall_spheres(shapes_of(world), points, BVH_THRESHOLD)
 
 

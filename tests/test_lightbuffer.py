@@ -29,7 +29,8 @@ from raytracer.accel.tree import MAX_BUFFERS, Tree
 from raytracer.core.hits import NO_HIT
 from raytracer.core.rays import Rays, ShadowBatch
 from raytracer.core.vecmath import cube_cell
-from raytracer.lights.samples import area, area_offsets
+from raytracer.lights.area import sample as area
+from raytracer.lights.base import grid_offsets as area_offsets
 from raytracer.shapes import spheres
 from raytracer.shapes.mesh_set import TriangleSet
 from raytracer.world.model import MaterialTable

@@ -7,7 +7,8 @@ rays up to (not onto) the light. Directional: ``l = -direction``, ``I = colour``
 import numpy as np
 import pytest
 
-from raytracer.lights import samples as lights
+from raytracer.lights import directional, point
+from raytracer.lights.base import MAX_ATTENUATION
 
 COLOUR = np.array([0.9, 0.6, 0.3])
 
@@ -19,7 +20,7 @@ def points(*ps, dtype=np.float64):
 
 def test_point_light_direction_and_intensity_by_hand():
     # Light at (1, 2, 3), point at (4, 6, 3): dist = 5, l = (-3, -4, 0) / 5.
-    s = lights.point(np.array([1.0, 2.0, 3.0]), COLOUR, 2.0, 0.5, points((4, 6, 3)))
+    s = point.sample(np.array([1.0, 2.0, 3.0]), COLOUR, 2.0, 0.5, points((4, 6, 3)))
     np.testing.assert_allclose(s.to_light.ravel(), [-0.6, -0.8, 0.0], rtol=0, atol=1e-16)
     # I = colour / (5 + 0.5)^2
     np.testing.assert_allclose(s.intensity.ravel(), COLOUR / 30.25, rtol=1e-15)
@@ -28,21 +29,21 @@ def test_point_light_direction_and_intensity_by_hand():
 @pytest.mark.parametrize("falloff", [0.5, 1.0, 1.7, 3.0])
 def test_point_light_intensity_follows_the_falloff_power(falloff):
     p = points((0, 0, 2), (0, 3, 0), (10, 0, 0))
-    s = lights.point(np.zeros(3), COLOUR, falloff, 0.25, p)
+    s = point.sample(np.zeros(3), COLOUR, falloff, 0.25, p)
     dist = np.array([2.0, 3.0, 10.0])
     np.testing.assert_allclose(s.intensity, COLOUR[:, None] / (dist + 0.25) ** falloff, rtol=1e-14)
 
 
 def test_falloff_zero_gives_the_colour_exactly_at_any_distance():
     p = points((0, 0, 1e-300), (0, 0, 0), (3, 4, 5), (1e6, 0, 0))
-    s = lights.point(np.zeros(3), COLOUR, 0.0, 0.0, p)
+    s = point.sample(np.zeros(3), COLOUR, 0.0, 0.0, p)
     assert np.array_equal(np.broadcast_to(s.intensity, (3, 4)), np.repeat(COLOUR[:, None], 4, 1))
 
 
 def test_a_point_at_the_light_has_no_direction_and_finite_values():
     light = np.array([1.0, 2.0, 3.0])
     for falloff, dead in [(2.0, 0.0), (1.0, 0.1), (0.0, 0.0)]:
-        s = lights.point(light, COLOUR, falloff, dead, points((1, 2, 3), (1, 2, 4)))
+        s = point.sample(light, COLOUR, falloff, dead, points((1, 2, 3), (1, 2, 4)))
         assert s.to_light[:, 0].tolist() == [0.0, 0.0, 0.0]  # n.l = 0: no contribution
         assert s.to_light[:, 1].tolist() == [0.0, 0.0, -1.0]
         assert np.all(np.isfinite(s.intensity)) and np.all(np.isfinite(s.distance))
@@ -51,27 +52,27 @@ def test_a_point_at_the_light_has_no_direction_and_finite_values():
 def test_deaddistance_zero_near_the_light_stays_finite_and_capped():
     p = points((0, 0, 1e-300), (0, 0, 1e-20), (0, 0, 1e-9), (0, 0, 1.0))
     for falloff in (1.0, 2.0, 8.0):
-        s = lights.point(np.zeros(3), COLOUR, falloff, 0.0, p)
+        s = point.sample(np.zeros(3), COLOUR, falloff, 0.0, p)
         assert np.all(np.isfinite(s.intensity))
-        assert np.all(s.intensity <= COLOUR[:, None] * lights.MAX_ATTENUATION)
+        assert np.all(s.intensity <= COLOUR[:, None] * MAX_ATTENUATION)
         # Far from the cap the formula holds exactly: dist 1 gives the colour.
         np.testing.assert_allclose(s.intensity[:, 3], COLOUR, rtol=1e-15)
     # The cap also fits float32 (the film of a float32 render).
-    s = lights.point(np.zeros(3), COLOUR, 2.0, 0.0, points((0, 0, 1e-30), dtype=np.float32))
+    s = point.sample(np.zeros(3), COLOUR, 2.0, 0.0, points((0, 0, 1e-30), dtype=np.float32))
     assert s.intensity.dtype == np.float32 and np.all(np.isfinite(s.intensity))
 
 
 def test_intensity_does_not_grow_with_distance():
     z = np.geomspace(1e-12, 1e6, 200)
     p = np.stack([np.zeros_like(z), np.zeros_like(z), z])
-    s = lights.point(np.zeros(3), COLOUR, 2.0, 0.0, p)
+    s = point.sample(np.zeros(3), COLOUR, 2.0, 0.0, p)
     assert np.all(np.diff(s.intensity[0]) <= 0)
 
 
 def test_shadow_rays_keep_just_clear_of_the_light():
     light = np.array([1.0, 2.0, 3.0])
     p = points((4, 6, 3), (1, 2, -97), (1.5, 2, 3))
-    s = lights.point(light, COLOUR, 0.0, 0.1, p)
+    s = point.sample(light, COLOUR, 0.0, 0.1, p)
     dist = np.array([5.0, 100.0, 0.5])
     np.testing.assert_allclose(s.distance, dist, rtol=1e-15)
     assert s.position.ravel().tolist() == light.tolist()
@@ -83,7 +84,7 @@ def test_shadow_rays_keep_just_clear_of_the_light():
 
 def test_directional_light():
     direction = np.array([0.0, -0.6, -0.8])
-    s = lights.directional(direction, COLOUR)
+    s = directional.sample(direction, COLOUR)
     assert s.to_light.ravel().tolist() == [0.0, 0.6, 0.8]
     assert s.intensity.ravel().tolist() == COLOUR.tolist()
     assert s.distance == np.inf

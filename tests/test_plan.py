@@ -86,7 +86,7 @@ def test_an_ambient_only_scene_traces_no_shadow_rays():
     s = scene("(ma .7) (mr 0)", ALL_LIGHTS, ALL_INSTANCES)
     plan = plan_of(s, spp=1)
     assert plan.effects == ["camera", "ambient"]
-    assert plan.directional == () and plan.point == ()
+    assert plan.of_kind("directional") == () and plan.of_kind("point") == ()
     result, counts = rays(s, spp=1)
     assert counts["shadow"] == 0 and counts["bounce"] == 0
     assert result.image.max() > 0.1
@@ -96,7 +96,7 @@ def test_a_light_below_every_visible_horizon_traces_no_shadow_rays():
     # A sun travelling along +z lights only the far side of the sphere, which no camera
     # ray reaches: its pass runs, but every hit has n.l <= 0 and gets no shadow ray.
     s = scene("(ma .2) (ml .5) (mr 0)", SUN, "(I d1 sun (R 180 0 1 0))")
-    assert plan_of(s).directional == (0,)
+    assert plan_of(s).of_kind("directional") == (0,)
     _, counts = rays(s)
     assert counts["shadow"] == 0
 
@@ -109,10 +109,10 @@ def test_black_lights_are_dropped():
         "(I x dark) (I d1 sun) (I y dim) (I p1 lamp (T 0 4 0))",
     )
     plan = plan_of(s)
-    assert plan.directional == (1,) and plan.point == (1,)
+    assert plan.of_kind("directional") == (1,) and plan.of_kind("point") == (1,)
     s = scene("(ma .2) (ml .5) (mr 0)", black, "(I x dark) (I y dim)")
     plan = plan_of(s)
-    assert plan.directional == () and plan.point == () and not plan.diffuse
+    assert plan.of_kind("directional") == () and plan.of_kind("point") == () and not plan.diffuse
     _, counts = rays(s)
     assert counts["shadow"] == 0
 
@@ -121,7 +121,7 @@ def test_black_point_lights_get_no_pass():
     flat_lamp = "(Light lamp (type 2) (color 1 1 1) (falloff 0))"
     dark_far = "(Light far (type 2) (color 0 0 0) (falloff 2))"
     s = scene("(ml .5) (mr 0)", flat_lamp + dark_far, "(I p1 lamp (T 0 4 0)) (I p2 far)")
-    assert plan_of(s).point == (0,)
+    assert plan_of(s).of_kind("point") == (0,)
 
 
 def test_every_field_of_the_plan_is_a_branch_the_integrator_takes():

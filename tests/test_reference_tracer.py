@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from reference_tracer import (
-    AREA_SIDE,
     _refracted,
     area_light_points,
     instance_matrix,
@@ -23,7 +22,7 @@ from reference_tracer import (
 )
 
 from raytracer.scene import parse_scene
-from raytracer.scene.model import Light, Transform
+from raytracer.scene.model import Transform
 
 CAMERA = "(Camera cam (l -1) (r 1) (b -1) (t 1) (n 1))"
 C = np.array([0.2, 0.5, 0.8])
@@ -613,21 +612,10 @@ def test_glass_beyond_a_point_light_casts_no_shadow():
 # Area lights (SPEC.md section 8)
 
 
-@dataclasses.dataclass(frozen=True)
-class _SizedLight(Light):
-    """A light with the side of an area light, for models that do not carry it yet."""
-
-    size: float = AREA_SIDE
-
-
 def with_side(s, name, side):
     """The scene ``s`` with its light ``name`` given the area-light side ``side``."""
     light = s.definitions[name]
-    if "size" in {f.name for f in dataclasses.fields(light)}:
-        light = dataclasses.replace(light, size=side)
-    else:
-        fields = {f.name: getattr(light, f.name) for f in dataclasses.fields(light)}
-        light = _SizedLight(**fields, size=side)
+    light = dataclasses.replace(light, params=tuple({**dict(light.params), "size": side}.items()))
     return dataclasses.replace(s, definitions=s.definitions | {name: light})
 
 

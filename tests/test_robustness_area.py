@@ -41,6 +41,7 @@ from raytracer.accel.lightbuffer import GROW, LightBuffer
 from raytracer.core.settings import RenderSettings
 from raytracer.integrator import loop as integrator
 from raytracer.jobs.render import render, render_full, tile_grid
+from raytracer.lights import area as area_lights
 from raytracer.scene import parse_scene
 from raytracer.world.model import flatten
 
@@ -164,7 +165,7 @@ def test_every_shadow_ray_starts_within_the_radius_it_gives(monkeypatch, place, 
     area light (a batch with ``light_radius > 0``) starts within ``light_radius`` of the
     ``light_position`` it names, and that is the light's centre. Squares tilted, sheared
     (S 2 1 .5 then turned), and a segment; samples at cell centres and jittered."""
-    centre = flatten(parse_scene(scene_text(place))).lights.area_position[0]
+    centre = flatten(parse_scene(scene_text(place))).lights.of_kind("area").position[0]
     seen = []
 
     def spy(method):
@@ -448,5 +449,5 @@ def test_jittered_images_do_not_depend_on_workers_tiles_or_pair_blocks(monkeypat
             strict_render(text, seed=11, **JITTERED, **options), whole, err_msg=str(options)
         )
     assert grids[0] != grids[1]
-    monkeypatch.setattr(integrator, "PAIR_BLOCK", 64)  # 4 hits of 16 samples a block
+    monkeypatch.setattr(area_lights, "PAIR_BLOCK", 64)  # 4 hits of 16 samples a block
     np.testing.assert_array_equal(strict_render(text, seed=11, **JITTERED), whole)

@@ -117,7 +117,7 @@ def test_showcase_scene_has_shadows_and_reflections():
     assert (terms["reflection"].sum(axis=2) > 0.01).mean() > 0.05
     world = flatten(parse_scene(showcase(1.0)))
     hits = primary_hits(world, 64, 64)
-    sun = -world.lights.directional_direction[0]
+    sun = -world.lights.of_kind("directional").direction[0]
     lit_side = facing_light(hits, sun, (64, 64)) > 0.05
     shadowed = lit_side & (terms["diffuse"].sum(axis=2) == 0)
     assert shadowed.sum() > 20  # the balls shadow the floor
@@ -256,7 +256,7 @@ def test_a_light_on_a_surface_lights_what_is_outside(name):
     terms = render_terms(scene, size=(33, 33), spp=1, depth=0)
     world = flatten(scene)
     hits = primary_hits(world, 33, 33)
-    lamp = world.lights.point_position[0]
+    lamp = world.lights.of_kind("point").position[0]
     upper = (hits.prim == 1).reshape(33, 33)
     to_lamp = unit_columns(lamp[:, None] - np.nan_to_num(hits.point))
     faces = upper & (facing_light(hits, to_lamp, (33, 33)) > 0.05)
@@ -288,7 +288,7 @@ def _acne(s, translation, dtype):
     terms = render_terms(scene, size=(64, 64), spp=1, depth=0, dtype=dtype)
     world = flatten(scene)
     hits = primary_hits(world, 64, 64)
-    cos = facing_light(hits, -world.lights.directional_direction[0], (64, 64))
+    cos = facing_light(hits, -world.lights.of_kind("directional").direction[0], (64, 64))
     diffuse = terms["diffuse"][..., 0]
     lit = cos > 0.05
     assert lit.sum() > 1000  # the lit side fills a good part of the image
@@ -440,7 +440,7 @@ def test_seam_between_wall_spheres_is_lit(view):
     hits = primary_hits(world, size, size)
     prim = hits.prim.reshape(size, size)
     assert set(np.unique(prim)) == {0, 1}, "the view must show both walls"
-    lamp = world.lights.point_position[0]
+    lamp = world.lights.of_kind("point").position[0]
     cos = facing_light(hits, unit_columns(lamp[:, None] - hits.point), (size, size))
     diffuse = terms["diffuse"].sum(axis=2)
     dark = (cos > 0.05) & (diffuse <= 0)

@@ -6,7 +6,7 @@ elsewhere, ``x`` its ``(angularfalloff x)`` (default 0; a malformed value such a
 ``.`` warns and reads as 0), theta the angle between the axis and the direction from the
 light to p. It shades and shadows as a point light does.
 
-The checks: the cone factor of :func:`raytracer.lights.samples.spot` against values by hand; the
+The checks: the cone factor of :func:`raytracer.lights.spot.sample` against values by hand; the
 parser; renders against the scalar reference tracer (:mod:`reference_tracer`, which
 re-derives the spot light from the contract) on the issues' bar; ``x = 0`` is a point
 light over the half-space in front; a spot light pointing away lights nothing and costs no
@@ -31,9 +31,9 @@ from raytracer.core.errors import SceneError, SceneWarning
 from raytracer.core.settings import RenderSettings
 from raytracer.integrator.plan import make_plan
 from raytracer.jobs.render import render_full
-from raytracer.lights import samples as lights
+from raytracer.lights import point as point_light
+from raytracer.lights import spot as spot_light
 from raytracer.scene import load_scene, parse_scene
-from raytracer.scene.model import LightKind
 from raytracer.world.model import flatten
 
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -52,7 +52,7 @@ def points_at(angles_deg, distance=2.0):
 @pytest.mark.parametrize("x", [0.0, 0.5, 1.0, 2.0, 25.0, 300.0])
 def test_cone_factor_is_cos_theta_to_the_x_in_front(x):
     angles = [0.0, 10.0, 30.0, 45.0, 60.0, 89.0]
-    sample = lights.spot(np.zeros(3), DOWN, np.ones(3), 0.0, 0.0, x, points_at(angles))
+    sample = spot_light.sample(np.zeros(3), DOWN, np.ones(3), 0.0, 0.0, x, points_at(angles))
     expected = np.cos(np.radians(angles)) ** x
     np.testing.assert_allclose(sample.intensity[0], expected, rtol=1e-13, atol=1e-300)
     # The direction to the light is a point light's where any light arrives (cos^x may
@@ -67,7 +67,7 @@ def test_cone_factor_is_cos_theta_to_the_x_in_front(x):
 @pytest.mark.parametrize("x", [0.0, 1.0, 25.0])
 def test_nothing_reaches_points_beside_or_behind_the_light(x):
     angles = [90.0, 100.0, 135.0, 180.0]
-    sample = lights.spot(np.zeros(3), DOWN, np.ones(3), 0.0, 0.0, x, points_at(angles))
+    sample = spot_light.sample(np.zeros(3), DOWN, np.ones(3), 0.0, 0.0, x, points_at(angles))
     # Exactly beside it (90 degrees) rounds to either side of 0: never above a tiny cos^x.
     assert np.all(sample.intensity[:, 1:] == 0) and np.all(sample.to_light[:, 1:] == 0)
     assert np.all(sample.intensity[:, 0] <= 1e-16**x if x else True)
@@ -77,8 +77,8 @@ def test_x_zero_lights_the_whole_half_space_in_front_as_a_point_light():
     rng = np.random.default_rng(5)
     pts = rng.normal(size=(3, 500)) * 3
     color, axis = np.array([0.3, 0.6, 0.9]), np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)
-    spot = lights.spot(np.ones(3), axis, color, 1.5, 0.2, 0.0, pts)
-    point = lights.point(np.ones(3), color, 1.5, 0.2, pts)
+    spot = spot_light.sample(np.ones(3), axis, color, 1.5, 0.2, 0.0, pts)
+    point = point_light.sample(np.ones(3), color, 1.5, 0.2, pts)
     front = axis @ (pts - 1.0) > 0
     assert 100 < front.sum() < 400
     np.testing.assert_array_equal(spot.intensity[:, front], point.intensity[:, front])
@@ -91,7 +91,7 @@ def test_x_zero_lights_the_whole_half_space_in_front_as_a_point_light():
 def test_falloff_and_cone_multiply():
     # 60 degrees off the axis at distance 3: cos = 1/2; I = 8 (1/2)^3 / (3 + 1)^2 = 1/16.
     p = points_at([60.0], distance=3.0)
-    sample = lights.spot(np.zeros(3), DOWN, np.full(3, 8.0), 2.0, 1.0, 3.0, p)
+    sample = spot_light.sample(np.zeros(3), DOWN, np.full(3, 8.0), 2.0, 1.0, 3.0, p)
     np.testing.assert_allclose(sample.intensity[:, 0], 1 / 16, rtol=1e-14)
 
 
@@ -102,13 +102,13 @@ def test_a_huge_exponent_never_brightens_the_axis(dtype):
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     pts = (axis[:, None] * rng.uniform(0.5, 50, 200)).astype(dtype)
-    sample = lights.spot(np.zeros(3), axis, np.ones(3), 0.0, 0.0, 1e9, pts)
+    sample = spot_light.sample(np.zeros(3), axis, np.ones(3), 0.0, 0.0, 1e9, pts)
     assert sample.intensity.dtype == dtype
     assert np.all(np.isfinite(sample.intensity)) and np.all(sample.intensity <= 1)
 
 
 def test_a_point_at_the_light_gets_nothing_and_no_nan():
-    sample = lights.spot(np.zeros(3), DOWN, np.ones(3), 2.0, 0.0, 3.0, np.zeros((3, 1)))
+    sample = spot_light.sample(np.zeros(3), DOWN, np.ones(3), 2.0, 0.0, 3.0, np.zeros((3, 1)))
     assert np.all(sample.to_light == 0) and np.all(sample.intensity == 0)
 
 
@@ -133,8 +133,8 @@ def test_angularfalloff_is_read_with_a_default_of_zero():
     )
     assert given == []
     a, b = scene.definitions["a"], scene.definitions["b"]
-    assert a.kind is b.kind is LightKind.SPOT
-    assert (a.angularfalloff, b.angularfalloff) == (25.0, 0.0)
+    assert a.kind == b.kind == "spot"
+    assert (a.param("angularfalloff"), b.param("angularfalloff")) == (25.0, 0.0)
 
 
 @pytest.mark.parametrize("value", [".", "-", "25x", "e"])
@@ -143,7 +143,7 @@ def test_a_malformed_angularfalloff_warns_where_it_is_and_reads_as_zero(value):
     assert given == [
         f"t.scd:2:35: malformed value {value!r} in (angularfalloff x): expected a number; read as 0"
     ]
-    assert scene.definitions["a"].angularfalloff == 0.0
+    assert scene.definitions["a"].param("angularfalloff") == 0.0
 
 
 def test_a_negative_angularfalloff_is_an_error():
@@ -155,7 +155,7 @@ def test_a_negative_angularfalloff_is_an_error():
 def test_angularfalloff_on_another_kind_of_light_warns_that_it_does_nothing():
     # A Stanford file: type 2 is a point light.
     scene, given = read("(Material m (ml 1))\n(Light a (type 2) (angularfalloff 4))" + TAIL)
-    assert scene.definitions["a"].kind is LightKind.POINT
+    assert scene.definitions["a"].kind == "point"
     assert given == [
         "t.scd:2:19: (angularfalloff ...) shapes only spot lights (the Berkeley dialect's"
         " type 2); light 'a' is read as point, so it has no effect (see --dialect)"
@@ -272,7 +272,7 @@ def test_a_spot_light_pointing_away_lights_nothing_and_traces_no_shadow_ray():
         size=(16, 16),
         depth=0,
     )
-    assert result.plan.spot == (0,)
+    assert result.plan.of_kind("spot") == (0,)
     np.testing.assert_array_equal(result.image, dark.image)
     assert result.stats.shadow_by_light["spot"] == 0
 
@@ -280,16 +280,16 @@ def test_a_spot_light_pointing_away_lights_nothing_and_traces_no_shadow_ray():
 def test_a_scene_without_spot_lights_has_no_spot_pass():
     world = flatten(parse_scene(ROOM + "(G g (I c cam) (I a amb) (I o room))(Render g)"))
     plan = make_plan(world, RenderSettings())
-    assert plan.spot == () and not any("spot" in e for e in plan.effects)
+    assert plan.of_kind("spot") == () and not any("spot" in e for e in plan.effects)
     assert "spot" not in str(plan)
-    assert len(world.lights.spot_position) == 0
+    assert world.lights.of_kind("spot") is None
 
 
 def test_black_spot_lights_are_dropped_and_exhaustive_plans_keep_them():
     text = ROOM + "(Light s (type 2))(G g (I c cam) (I o room) (I l s))(Render g)"
     world = flatten(parse_scene(text))
-    assert make_plan(world, RenderSettings()).spot == ()
-    assert make_plan(world, RenderSettings(exhaustive=True)).spot == (0,)
+    assert make_plan(world, RenderSettings()).of_kind("spot") == ()
+    assert make_plan(world, RenderSettings(exhaustive=True)).of_kind("spot") == (0,)
 
 
 def test_exhaustive_and_float32_renders_agree():
@@ -335,7 +335,7 @@ def test_yoshispot_matches_the_reference_on_sampled_pixels(shared_dir):
         warnings.simplefilter("error", SceneWarning)  # no warning: the spot light is read
         scene = load_scene(path)
     spot = scene.definitions["sunlt"]
-    assert spot.kind is LightKind.SPOT and spot.angularfalloff == 25.0
+    assert spot.kind == "spot" and spot.param("angularfalloff") == 25.0
     size = (32, 32)
     pixels = sample_pixels(size, 40)
     reference = render_reference(scene, size=size, spp=1, depth=1, pixels=pixels)

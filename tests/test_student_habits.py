@@ -23,7 +23,7 @@ import raytracer
 from raytracer.cli.main import main
 from raytracer.core.errors import SceneError
 from raytracer.scene import load_scene, parse_scene
-from raytracer.scene.model import LightKind, Mesh
+from raytracer.scene.model import Mesh
 from raytracer.world.model import flatten
 
 TAIL = "\n(G zz)\n(Render zz)\n"
@@ -234,8 +234,8 @@ KD_LIGHTS = (
     "(Material m (color 1 1 1)\n (ka .1) (kd .5))\n"
     "(Light a (type 0)) (Light b (type 1)) (Light c (type 2)) (Light d (type 3))"
 )
-STANFORD_KINDS = [LightKind.AMBIENT, LightKind.DIRECTIONAL, LightKind.POINT, LightKind.AREA]
-BERKELEY_KINDS = [LightKind.DIRECTIONAL, LightKind.POINT, LightKind.SPOT, LightKind.AMBIENT]
+STANFORD_KINDS = ["ambient", "directional", "point", "area"]
+BERKELEY_KINDS = ["directional", "point", "spot", "ambient"]
 
 
 def kinds(scene):

@@ -89,10 +89,10 @@ def test_a_point_light_sits_at_the_image_of_the_origin():
         "(G g (I c1 c) (I p1 p (S 5 5 5) (R 30 1 0 0) (T 1 2 3))) (Render g)"
     )
     lights = w.lights
-    assert lights.point_position.tolist() == [[1.0, 2.0, 3.0]]
-    assert lights.point_color.tolist() == [[0.1, 0.2, 0.3]]
-    assert lights.point_falloff.tolist() == [2.0]
-    assert lights.point_deaddistance.tolist() == [0.5]
+    assert lights.of_kind("point").position.tolist() == [[1.0, 2.0, 3.0]]
+    assert lights.of_kind("point").color.tolist() == [[0.1, 0.2, 0.3]]
+    assert lights.of_kind("point").falloff.tolist() == [2.0]
+    assert lights.of_kind("point").deaddistance.tolist() == [0.5]
 
 
 def test_a_directional_light_travels_along_the_transformed_minus_z():
@@ -102,9 +102,9 @@ def test_a_directional_light_travels_along_the_transformed_minus_z():
     )
     # R_x(90) takes (0, 0, -1) to (0, 1, 0); the scale is normalised away and the
     # translation does not act on a direction.
-    np.testing.assert_allclose(w.lights.directional_direction, [[0, 1, 0]], atol=1e-15)
+    np.testing.assert_allclose(w.lights.of_kind("directional").direction, [[0, 1, 0]], atol=1e-15)
     w = flat(HEAD + "(Light d (type 1) (color 1 1 1)) (G g (I c1 c) (I d1 d)) (Render g)")
-    assert w.lights.directional_direction.tolist() == [[0.0, 0.0, -1.0]]
+    assert w.lights.of_kind("directional").direction.tolist() == [[0.0, 0.0, -1.0]]
 
 
 def test_a_directional_light_under_a_non_uniform_scale_is_normalised():
@@ -114,7 +114,7 @@ def test_a_directional_light_under_a_non_uniform_scale_is_normalised():
     )
     # R_y(45) (0, 0, -1) = (-s, 0, -s) with s = 1/sqrt(2); S then gives (-s, 0, -4 s).
     expected = np.array([-1.0, 0.0, -4.0]) / math.sqrt(17)
-    np.testing.assert_allclose(w.lights.directional_direction[0], expected, atol=1e-15)
+    np.testing.assert_allclose(w.lights.of_kind("directional").direction[0], expected, atol=1e-15)
 
 
 def test_ambient_colours_add_up():
@@ -123,16 +123,16 @@ def test_ambient_colours_add_up():
         "(G g (I c1 c) (I a1 a) (I b1 b) (I a2 a (T 5 5 5))) (Render g)"
     )
     np.testing.assert_allclose(w.lights.ambient, [0.6, 0.4, 0.6], rtol=1e-15)
-    assert len(w.lights.point_position) == 0 and len(w.lights.directional_direction) == 0
+    assert w.lights.of_kind("point") is None and w.lights.of_kind("directional") is None
 
 
 def test_course_scene1_directional_light_uses_a_singular_xform(course_scene):
     # Its Xform has the bottom row 0 0 0 0; "points toward (.5,.5,-.5)" says the file.
     w = flatten(load_scene(course_scene("scene1.scd")))
     np.testing.assert_allclose(
-        w.lights.directional_direction, [np.array([1, 1, -1]) / math.sqrt(3)], atol=1e-15
+        w.lights.of_kind("directional").direction, [np.array([1, 1, -1]) / math.sqrt(3)], atol=1e-15
     )
-    assert w.lights.point_position.tolist() == [[0.0, 0.0, -14.0]]
+    assert w.lights.of_kind("point").position.tolist() == [[0.0, 0.0, -14.0]]
     assert w.lights.ambient.tolist() == [0.5, 0.2, 0.2]
 
 
@@ -144,13 +144,13 @@ def test_berkeley_spot_lights_are_placed_and_aimed_by_their_instance():
         "\n(G g (I c1 c) (I a sp) (I b sp (S 1 1 4) (R 90 1 0 0) (T 0 5 0)))\n(Render g)"
     )
     lights = flatten(parse_scene(text, path="t.scd")).lights
-    assert lights.spot_position.tolist() == [[0, 0, 0], [0, 5, 0]]
-    np.testing.assert_allclose(lights.spot_axis, [[0, 0, -1], [0, 1, 0]], atol=1e-15)
-    assert lights.spot_exponent.tolist() == [25, 25]
-    assert lights.spot_falloff.tolist() == [1, 1]
-    assert lights.spot_deaddistance.tolist() == [0.2, 0.2]
-    assert lights.spot_color.tolist() == [[1, 0.5, 1]] * 2
-    assert len(lights.point_position) == len(lights.area_position) == 0
+    assert lights.of_kind("spot").position.tolist() == [[0, 0, 0], [0, 5, 0]]
+    np.testing.assert_allclose(lights.of_kind("spot").axis, [[0, 0, -1], [0, 1, 0]], atol=1e-15)
+    assert lights.of_kind("spot").exponent.tolist() == [25, 25]
+    assert lights.of_kind("spot").falloff.tolist() == [1, 1]
+    assert lights.of_kind("spot").deaddistance.tolist() == [0.2, 0.2]
+    assert lights.of_kind("spot").color.tolist() == [[1, 0.5, 1]] * 2
+    assert lights.of_kind("point") is lights.of_kind("area") is None
 
 
 def test_type_3_lights_are_area_lights_placed_by_their_instance():
@@ -161,12 +161,14 @@ def test_type_3_lights_are_area_lights_placed_by_their_instance():
     )
     w = flatten(parse_scene(text, path="t.scd"))
     lights = w.lights
-    assert lights.area_position.tolist()[0] == [0.0, 5.0, 0.0]
-    np.testing.assert_allclose(lights.area_u[0], [2, 0, 0], atol=1e-12)
+    assert lights.of_kind("area").position.tolist()[0] == [0.0, 5.0, 0.0]
+    np.testing.assert_allclose(lights.of_kind("area").u[0], [2, 0, 0], atol=1e-12)
     # (0, 0, s) scaled by 3 along z, then turned 90 degrees about x: onto -y.
-    np.testing.assert_allclose(lights.area_v[0], [0, -6, 0], atol=1e-12)
-    np.testing.assert_allclose(np.abs(lights.area_u[1:, 0]), [0.5, 0.3])  # offset h: side 2h
-    assert len(lights.point_position) == 0
+    np.testing.assert_allclose(lights.of_kind("area").v[0], [0, -6, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        np.abs(lights.of_kind("area").u[1:, 0]), [0.5, 0.3]
+    )  # offset h: side 2h
+    assert lights.of_kind("point") is None
 
 
 # --------------------------------------------------------------------------------------

@@ -331,8 +331,7 @@ def shapes_of(world: World) -> list[Shape]:
 
 def _with_walls(parts: list, shapes: list, world: World) -> list:
     """The dense parts of exact spheres that hold walls, as :class:`~raytracer.accel.cull.Walls`."""
-    lights = world.lights
-    points = np.concatenate([world.camera.eye[None], lights.point_position, lights.spot_position])
+    points = np.concatenate([world.camera.eye[None], world.lights.positions()])
     walls = wall_spheres(shapes, points, BVH_THRESHOLD)
     out = []
     for part in parts:

@@ -141,9 +141,12 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
             also = {}
             if args.stats is not None:
                 effects = sorted({e for plan in plans for e in plan.effects})
+                from raytracer.lights import registry
+
                 report = stats.to_json(
                     effects,
                     wall=wall,
+                    light_kinds=registry.names(),
                     frames=writer.count,
                     times=[float(t) for t in times],
                     frame_seconds=[round(s, 6) for s in rendered],

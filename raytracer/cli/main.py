@@ -373,9 +373,12 @@ def _render(args: argparse.Namespace) -> int:
 
 def _stats_json(args: argparse.Namespace, result, settings: RenderSettings, wall: float) -> str:
     """The ``--stats`` report: ray counts, the passes that ran, their times."""
+    from raytracer.lights import registry  # only with --stats: start-up stays light
+
     report = result.stats.to_json(
         result.plan.effects,
         wall=wall,
+        light_kinds=registry.names(),
         plan=str(result.plan),
         settings={
             "size": list(settings.size),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -20,9 +21,9 @@ class Stats:
 
     rays: Counter = field(default_factory=Counter)
     seconds: Counter = field(default_factory=Counter)
-    # Shadow rays again, by the kind of light they serve (directional, point, area, spot).
+    # Shadow rays again, by the kind of light they serve (directional, point, ...).
     shadow_by_light: Counter = field(default_factory=Counter)
-    # Shadows settled without a ray, by light kind: an area light's (sample, hit)
+    # Shadows settled without a ray, by light kind: a sampled light's (sample, hit)
     # pairs at hits that see all of the light or none of it (raytracer.lights.penumbra).
     decided_by_light: Counter = field(default_factory=Counter)
 
@@ -57,19 +58,29 @@ class Stats:
         """Rays of every kind."""
         return sum(self.rays.values())
 
-    def to_json(self, effects: list[str], wall: float | None = None, **extra) -> dict:
-        """A JSON-ready dict: ``{"rays": ..., "effects": ..., "seconds": ...}``."""
+    def to_json(
+        self,
+        effects: list[str],
+        wall: float | None = None,
+        *,
+        light_kinds: Sequence[str] = (),
+        **extra,
+    ) -> dict:
+        """A JSON-ready dict: ``{"rays": ..., "effects": ..., "seconds": ...}``.
+
+        The per-light counts name every kind of ``light_kinds`` (0 for one
+        without any), then any other kind counted.
+        """
+        kinds = list(dict.fromkeys([*light_kinds, *self.shadow_by_light, *self.decided_by_light]))
         out = {
             "rays": {k: int(self.rays.get(k, 0)) for k in RAY_KINDS},
             "effects": list(effects),
             "seconds": {k: round(v, 6) for k, v in sorted(self.seconds.items())},
         }
         out["rays"]["total"] = self.total_rays
-        out["shadow_rays_by_light"] = {
-            k: int(self.shadow_by_light.get(k, 0)) for k in ("directional", "point", "area", "spot")
-        }
+        out["shadow_rays_by_light"] = {k: int(self.shadow_by_light.get(k, 0)) for k in kinds}
         out["shadows_decided_without_rays"] = {
-            k: int(self.decided_by_light.get(k, 0)) for k in ("area",)
+            k: int(self.decided_by_light.get(k, 0)) for k in kinds
         }
         if wall is not None:
             out["seconds"]["total"] = round(wall, 6)

@@ -25,16 +25,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.accel.aggregate import Aggregate
-from raytracer.core import sampling, vecmath
+from raytracer.core import vecmath
 from raytracer.core.hits import NO_HIT, SurfaceHits
-from raytracer.core.rays import REFLECTION, REFRACTION, RayBatch, ShadowBatch, pick
+from raytracer.core.rays import REFLECTION, REFRACTION, RayBatch, pick
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
 from raytracer.integrator import film, shading
 from raytracer.integrator.camera import Tile, camera_rays
 from raytracer.integrator.plan import Plan
 from raytracer.lights import penumbra
-from raytracer.lights import samples as lights
 from raytracer.world.model import World
 
 # Per-term images, in the order they add up to the beauty image.
@@ -170,15 +169,16 @@ def _shade(
         with stats.timer("shade"):
             light = world.lights.ambient[:, None]
             ambient = shading.ambient(color, ma=m.ma[mat], ambient_light=light)
-    if not (plan.directional or plan.point or plan.area or plan.spot):
+    if not plan.shines:
         return ambient, diffuse, specular
 
     # Only hits that some light term can brighten get shadow rays.
     shadeable = (m.ml[mat] > 0) | (m.ms[mat] > 0)
     terms = (diffuse, specular)
     for kind, light in _lights_seen_from(world, plan, settings, at, stats):
-        # Each entry of ``light`` is a hit, or for an area light a (sample, hit)
-        # pair of a block of hits: every sample seen from every hit of the block.
+        # Each entry of ``light`` is a hit, or for a light sampled by several points
+        # a (sample, hit) pair of a block of hits: every sample seen from every hit
+        # of the block.
         block = light.block
         with stats.timer("shade"):
             if block is None:
@@ -200,7 +200,7 @@ def _shade(
                 traced, seen = _penumbra(aggregate, plan, m, at, light, lit)
             visible, passed = _trace_shadows(aggregate, plan, m, at, light, traced)
             if seen is not None and seen.size:
-                # Pairs are shaded by index (_add_area_light): no need to sort.
+                # Pairs are shaded by index (_add_sampled_light): no need to sort.
                 visible = np.concatenate([seen, visible])
                 if passed is not None:
                     passed = np.concatenate([np.ones(seen.size, passed.dtype), passed])
@@ -215,7 +215,7 @@ def _shade(
             continue
         with stats.timer("shade"):
             if block is not None:
-                _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms)
+                _add_sampled_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms)
                 continue
             intensity = _columns(light.intensity, visible)
             if passed is not None:
@@ -224,78 +224,18 @@ def _shade(
     return ambient, diffuse, specular
 
 
-# An area light's (hit, sample) pairs are shaded in blocks of about this many, so
-# that the arrays of a block (and its shadow rays' traversal) stay a bounded size
-# whatever the tile and the number of samples.
-PAIR_BLOCK = 1 << 17
-
-
 def _lights_seen_from(world, plan, settings, at, stats):
-    """Each light of the plan as a :class:`~raytracer.lights.samples.LightSample`, with its kind.
+    """Each light of the plan as :class:`~raytracer.lights.base.LightSample` records, with its kind.
 
-    An area light of side 0, or sampled by one point, is exactly a point light at
-    its centre (docs/contract.md section 8) and costs what one costs. Other area
-    lights come in blocks of (hit, sample) pairs.
+    Kind by kind in the plan's order, light by light: each kind's set says what
+    its light gives the shading points (a light sampled by several points comes
+    in blocks of (hit, sample) pairs).
     """
-    L = world.lights
-    for i in plan.directional:
-        yield "directional", lights.directional(L.directional_direction[i], L.directional_color[i])
-    for i in plan.point:
-        with stats.timer("shade"):
-            light = lights.point(
-                L.point_position[i],
-                L.point_color[i],
-                L.point_falloff[i],
-                L.point_deaddistance[i],
-                at.point,
-            )
-        yield "point", light
-    for i in plan.spot:
-        # A point light whose intensity carries the cone factor; its shadow rays are
-        # a point light's (from the light, same accelerators and light buffers).
-        with stats.timer("shade"):
-            light = lights.spot(
-                L.spot_position[i],
-                L.spot_axis[i],
-                L.spot_color[i],
-                L.spot_falloff[i],
-                L.spot_deaddistance[i],
-                L.spot_exponent[i],
-                at.point,
-            )
-        yield "spot", light
-    n = settings.light_samples
-    for i in plan.area:
-        position, u, v = L.area_position[i], L.area_u[i], L.area_v[i]
-        color, falloff, dead = L.area_color[i], L.area_falloff[i], L.area_deaddistance[i]
-        if n == 1 or not (u.any() or v.any()):
-            with stats.timer("shade"):
-                light = lights.point(position, color, falloff, dead, at.point)
-            yield "area", light
-            continue
-        step = max(1, PAIR_BLOCK // n)
-        for start in range(0, at.size, step):
-            block = slice(start, min(start + step, at.size))
-            points = at.point[:, block]
-            with stats.timer("shade"):
-                jitter = _area_jitter(settings.seed, i, points, n) if settings.jitter else None
-                light = lights.area(position, u, v, color, falloff, dead, points, n, jitter, block)
-            yield "area", light
-
-
-def _area_jitter(seed: int, light: int, points: NDArray, samples: int) -> NDArray:
-    """Offsets ``(2, N, M)`` in ``[0, 1)`` of each (sample, point) pair's sample in its cell.
-
-    Drawn afresh for every shading point and reproducible from the seed: a
-    function of the point's coordinates (their bits), the light and the sample,
-    so the same however the image is cut into tiles or workers.
-    """
-    m = points.shape[1]
-    key = sampling.point_keys(points)  # (M,) uint64
-    counter = np.tile(key, samples) ^ np.repeat(np.arange(samples, dtype=np.uint64), m)
-    stream = 2 + 2 * light
-    offsets = [sampling.uniform(seed, stream + k, counter) for k in (0, 1)]
-    return np.stack(offsets).reshape(2, samples, m)
+    for kind, indices in plan.lights:
+        lights = world.lights.of_kind(kind)
+        for i in indices:
+            for light in lights.samples(i, at, settings, stats):
+                yield kind, light
 
 
 def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
@@ -311,7 +251,7 @@ def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
     """
     if not lit.size:
         return lit, None if not plan.transparent_shadows else np.ones(0)
-    shadow = _shadow_rays(at, light, lit)
+    shadow = light.shadow_rays(at, lit)
     if plan.transparent_shadows:
         passed = aggregate.transmittance(shadow, m.mt)
         through = passed > 0
@@ -320,7 +260,7 @@ def _trace_shadows(aggregate, plan, m, at, light, lit: NDArray):
 
 
 def _penumbra(aggregate, plan, m, at, light, lit: NDArray) -> tuple[NDArray, NDArray]:
-    """An area light's (sample, hit) pairs split by :func:`raytracer.lights.penumbra.classify`.
+    """A sampled light's (sample, hit) pairs split by :func:`raytracer.lights.penumbra.classify`.
 
     Returns
     -------
@@ -338,54 +278,6 @@ def _penumbra(aggregate, plan, m, at, light, lit: NDArray) -> tuple[NDArray, NDA
     )
     hit = lit % (block.stop - block.start)
     return lit[~(whole[hit] | none[hit])], lit[whole[hit]]
-
-
-def _shadow_rays(at: SurfaceHits, light: lights.LightSample, lit: NDArray) -> ShadowBatch:
-    """The shadow ray between each hit in ``lit`` and the light.
-
-    Directional light: from the hit, moved off its surface by its error band,
-    towards the light, to any distance. Point light: from the light towards the
-    hit (occlusion is symmetric, and a shared origin makes the rays of a tile a
-    narrow cone, which the BVH traverses as a few packets), leaving out the
-    primitive the hit is on where the hit is on the outside of a convex one (the
-    segment meets it at the hit alone: :meth:`SurfaceHits.alone`; from inside,
-    or on a torus, it may cross the primitive again, and that crossing counts).
-    Area light: the same from each sample point, entries being (hit, sample)
-    pairs. Either way, hits within the point's error band are the surface it
-    sits on, or another surface through the same point (the seams of the
-    course's wall spheres), not occluders (docs/contract.md section 3).
-    """
-    if light.block is not None:
-        hit = light.block.start + lit % (light.block.stop - light.block.start)
-        band, alone, prim = at.band[hit], at.alone()[hit], at.prim[hit]
-        origin, margin = lights.area_origins(light, lit, at.point[:, light.block])
-        return ShadowBatch(
-            origin,
-            -pick(light.to_light, lit),
-            margin,
-            pick(light.distance, lit) - 2 * band,
-            light_position=light.center,
-            light_radius=light.reach,
-            exclude=np.where(alone, prim, NO_HIT),
-        )
-    band = pick(at.band, lit)
-    if light.position is None:
-        to_light = _columns(light.to_light, lit)
-        return ShadowBatch(
-            at.spawn(to_light, lit, same_side=True),
-            to_light,
-            band,
-            np.inf,
-            light_direction=light.to_light[:, 0],
-        )
-    return ShadowBatch(
-        light.position,
-        -pick(light.to_light, lit),
-        pick(light.margin, lit),
-        pick(light.distance, lit) - 2 * band,
-        light_position=light.position,
-        exclude=np.where(pick(at.alone(), lit), pick(at.prim, lit), NO_HIT),
-    )
 
 
 def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms) -> None:
@@ -410,8 +302,8 @@ def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms
         _add(specular, visible, term)
 
 
-def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms) -> None:
-    """Add an area light's terms, summed over its samples, at a block of hits.
+def _add_sampled_light(m, mat, color, at, light, cos_nl, visible, passed, plan, terms) -> None:
+    """Add a sampled light's terms, summed over its samples, at a block of hits.
 
     Every sample has the same colour, so each term is that colour times a sum
     over the samples of scalars (falloff, shadow, cosine), worked out for every

@@ -6,11 +6,11 @@ exactly zero, so skipping never changes the image:
 
 * ``ambient``: some material has ``ma > 0`` and the ambient light is not black;
 * ``diffuse`` / ``specular``: some material has ``ml > 0`` / ``ms > 0`` and there
-  is a directional or point light that is not black;
-* ``directional`` / ``point`` / ``area`` / ``spot`` light passes (with their
-  shadow rays): lights of that kind that are not black exist, and some material
-  has ``ml > 0`` or ``ms > 0``; a spot light's cone factor is worked out in its
-  own pass only, so a scene without spot lights never computes one;
+  is a light that shines directly and is not black;
+* ``lights``: per light kind, the lights that get a pass (with their shadow
+  rays): those that are not black, when some material has ``ml > 0`` or
+  ``ms > 0``; a kind's own work (a spot light's cone factor, say) is done in its
+  lights' passes only, so a scene without lights of the kind never does it;
 * ``transmission``: a pass of transmitted rays, where some material has
   ``mt > 0`` (and the settings do not turn transmission off);
 * ``transparent_shadows``: shadow rays measure what transparent surfaces let
@@ -47,23 +47,22 @@ class Plan:
     ----------
     ambient, diffuse, specular : bool
         Whether the term is computed at all (see the module docstring).
-    directional, point, area, spot : tuple of int
-        The lights of each kind that get a pass (black lights are dropped).
     depth : int
         Bounce limit in effect (0: no bounce pass).
     exhaustive : bool
         Also skip nothing ray by ray: shadow rays from every hit to every light,
         bounces from every hit (with weight 0 where ``mr = 0``).
+    lights : tuple of (str, tuple of int)
+        For each light kind the world has (in the order of
+        :attr:`raytracer.world.model.LightSet.kinds`), the lights of the kind that
+        get a pass (black lights are dropped), by their index in the kind's set.
     """
 
     ambient: bool
     diffuse: bool
     specular: bool
-    directional: tuple[int, ...]
-    point: tuple[int, ...]
     depth: int
-    area: tuple[int, ...] = ()
-    spot: tuple[int, ...] = ()
+    lights: tuple[tuple[str, tuple[int, ...]], ...] = ()
     transmission: bool = False
     transparent_shadows: bool = False
     exhaustive: bool = False
@@ -76,22 +75,28 @@ class Plan:
             value = getattr(self, f.name)
             if f.name in ("depth", "exhaustive"):
                 continue
-            if f.name in ("directional", "point", "area", "spot"):
-                if value:
-                    names.append(f"{f.name}_lights")
-                    names.append(f"{f.name}_shadows")
+            if f.name == "lights":
+                for kind, indices in value:
+                    if indices:
+                        names.append(f"{kind}_lights")
+                        names.append(f"{kind}_shadows")
             elif value:
                 names.append(f.name)
         if self.depth:
             names.append("bounce")
         return names
 
+    def of_kind(self, kind: str) -> tuple[int, ...]:
+        """The lights of kind ``kind`` that get a pass (``()`` with none)."""
+        return next((indices for name, indices in self.lights if name == kind), ())
+
+    @property
+    def shines(self) -> bool:
+        """Whether some light gets a pass."""
+        return any(indices for _, indices in self.lights)
+
     def __str__(self) -> str:
-        lights = (
-            f"{len(self.directional)} directional, {len(self.point)} point, {len(self.area)} area"
-        )
-        if self.spot:  # the kind only students' Berkeley files have: named when there
-            lights += f", {len(self.spot)} spot"
+        lights = ", ".join(f"{len(indices)} {kind}" for kind, indices in self.lights) or "no"
         return f"passes: {', '.join(self.effects)} ({lights} light(s), depth {self.depth})"
 
 
@@ -125,44 +130,31 @@ def make_plan(world: World, settings: RenderSettings) -> Plan:
     def some(column: NDArray) -> bool:
         return bool(np.any(column[used] != 0))
 
-    directional = tuple(
-        int(i) for i in np.flatnonzero(np.any(lights.directional_color != 0, axis=1))
-    )
-    point = tuple(int(i) for i in np.flatnonzero(np.any(lights.point_color != 0, axis=1)))
-    area = tuple(int(i) for i in np.flatnonzero(np.any(lights.area_color != 0, axis=1)))
-    spot = tuple(int(i) for i in np.flatnonzero(np.any(lights.spot_color != 0, axis=1)))
+    shining = tuple((s.kind, tuple(int(i) for i in np.flatnonzero(s.lit()))) for s in lights.kinds)
     transparent = settings.transmission and has_geometry and some(m.mt)
     if settings.exhaustive:
         return Plan(
             ambient=True,
             diffuse=True,
             specular=True,
-            directional=tuple(range(len(lights.directional_color))),
-            point=tuple(range(len(lights.point_color))),
-            area=tuple(range(len(lights.area_color))),
-            spot=tuple(range(len(lights.spot_color))),
             depth=depth,
+            lights=tuple((s.kind, tuple(range(s.count))) for s in lights.kinds),
             transmission=settings.transmission and depth > 0,
             transparent_shadows=transparent,
             exhaustive=True,
         )
-    diffuse = some(m.ml) and bool(directional or point or area or spot)
-    specular = some(m.ms) and bool(directional or point or area or spot)
+    direct = any(indices for _, indices in shining)
+    diffuse = some(m.ml) and direct
+    specular = some(m.ms) and direct
     lit = has_geometry and (diffuse or specular)
-    point = point if lit else ()
-    area = area if lit else ()
-    spot = spot if lit else ()
     transmission = transparent and depth > 0
     bounce = has_geometry and depth > 0 and (some(m.mr) or transmission)
     return Plan(
         ambient=has_geometry and some(m.ma) and bool(np.any(lights.ambient != 0)),
         diffuse=has_geometry and diffuse,
         specular=has_geometry and specular,
-        directional=directional if lit else (),
-        point=point,
-        area=area,
-        spot=spot,
         depth=depth if bounce else 0,
+        lights=shining if lit else tuple((kind, ()) for kind, _ in shining),
         transmission=transmission,
         transparent_shadows=transparent and lit,
     )

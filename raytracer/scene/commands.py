@@ -16,8 +16,8 @@ Examples
 ...     "(Light sun (type 1) (color 1 1 1)) (Camera eye (n 2))"
 ...     " (G g (I s sun (T 1 2)) (I e eye)) (Render g)"
 ... )
->>> scene.definitions["sun"].kind.name, scene.definitions["eye"].n
-('DIRECTIONAL', 2.0)
+>>> scene.definitions["sun"].kind, scene.definitions["eye"].n
+('directional', 2.0)
 >>> scene.definitions["g"].instances[0].transforms[0].values  # (T x y) is (T x y 0)
 (1.0, 2.0, 0.0)
 """
@@ -27,12 +27,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from raytracer.core.errors import SceneError
+from raytracer.lights import registry as light_kinds
 from raytracer.scene.model import (
     Camera,
     Group,
     Instance,
     Light,
-    LightKind,
     Material,
     Mesh,
     Transform,
@@ -49,37 +49,14 @@ from raytracer.scene.parser import (
     _where,
 )
 
-# (type k) in each dialect, mapped to this project's (Stanford) numbering.
-_LIGHT_KINDS = {
-    "stanford": {
-        0: LightKind.AMBIENT,
-        1: LightKind.DIRECTIONAL,
-        2: LightKind.POINT,
-        3: LightKind.AREA,
-    },
-    "berkeley": {
-        0: LightKind.DIRECTIONAL,
-        1: LightKind.POINT,
-        2: LightKind.SPOT,
-        3: LightKind.AMBIENT,
-    },
-}
+# The sub-commands every light has; each light kind adds its own
+# (raytracer.lights.registry.keys()).
 _LIGHT_KEYS = {
     "type": Arity("k", 1, 1),
     "color": _RGB,
     "falloff": _ONE,
     "deaddistance": _ONE,
-    # An area light's side, as the course file and two students' wrote it: (size s),
-    # (side s), or (offset h) for a lattice of lamps h apart, s = 2h.
-    "size": Arity("s", 1, 1),
-    "side": Arity("s", 1, 1),
-    "offset": Arity("h", 1, 1),
-    # A spot light's cone exponent (docs/contract.md section 10); a student's
-    # (angularfalloff .) reads as 0.
-    "angularfalloff": Arity("x", 1, 1, malformed=0.0),
 }
-# The side of an area light that gives none (a student's default offset of 0.15).
-DEFAULT_AREA_SIZE = 0.3
 _CAMERA_KEYS = dict.fromkeys(("perspective", "l", "r", "b", "t", "n", "f"), _ONE)
 _TRANSFORM_KEYS = {
     "T": Arity("x y z", 2, 3),
@@ -95,32 +72,28 @@ _TRIANGLE_KEYS = {**MATERIAL, "V": Arity("x1 y1 z1 x2 y2 z2 x3 y3 z3", 9, 9)}
 
 
 def read_light(reader: CommandReader, node: _List, name: str) -> Light:
-    """Read ``(Light name (type k) (color r g b) ...)``, its type in the file's dialect."""
-    subs = reader.subcommands(node.items[2:], "Light", _LIGHT_KEYS)
-    kind = _LIGHT_KINDS[reader.dialect][0]
+    """Read ``(Light name (type k) (color r g b) ...)``, its type in the file's dialect.
+
+    The kind is the registered light kind with that ``(type k)`` in the dialect
+    (:func:`raytracer.lights.registry.numbering`); it reads its own sub-commands,
+    and every other kind says what its sub-commands do on this light.
+    """
+    keys = {**_LIGHT_KEYS, **light_kinds.keys()}
+    subs = reader.subcommands(node.items[2:], "Light", keys)
+    numbering = light_kinds.numbering(reader.dialect)
+    kind = numbering[0]
     if "type" in subs:
         number = float(subs["type"].values[0])
-        if number not in (0.0, 1.0, 2.0, 3.0):
+        if number not in {float(k) for k in numbering}:
+            known = [str(k) for k in numbering]
+            expected = ", ".join(known[:-1]) + " or " + known[-1] if len(known) > 1 else known[0]
             raise SceneError(
-                f"unknown light type {number:g} (expected 0, 1, 2 or 3)",
+                f"unknown light type {number:g} (expected {expected})",
                 _where(subs["type"].tokens[0]),
             )
-        # SPOT (the Berkeley dialect's 2) is kept as read: what it contributes
+        # The Berkeley dialect's 2 (spot) is kept as read: what it contributes
         # is the renderer's decision.
-        kind = _LIGHT_KINDS[reader.dialect][int(number)]
-    angularfalloff = 0.0
-    if "angularfalloff" in subs:
-        sub = subs["angularfalloff"]
-        angularfalloff = float(sub.values[0])
-        if angularfalloff < 0.0:
-            raise SceneError("angularfalloff must not be negative", sub.where)
-        if kind is not LightKind.SPOT:
-            reader.warn(
-                f"(angularfalloff ...) shapes only spot lights (the Berkeley dialect's"
-                f" type 2); light {name!r} is read as {kind.name.lower()}, so it has no"
-                " effect (see --dialect)",
-                sub.node.open,
-            )
+        kind = numbering[int(number)]
     color = subs["color"].values if "color" in subs else (0.0, 0.0, 0.0)
     if min(color) < 0.0:
         reader.warn(
@@ -136,33 +109,21 @@ def read_light(reader: CommandReader, node: _List, name: str) -> Light:
             raise SceneError(
                 "deaddistance must not be negative", _where(subs["deaddistance"].tokens[0])
             )
+    params: tuple = ()
+    for other in light_kinds.kinds():
+        if other is kind:
+            params = tuple(kind.read(reader, subs, name))
+        elif other.stray is not None:
+            other.stray(reader, subs, name, kind.name)
     return Light(
         name=name,
-        kind=kind,
+        kind=kind.name,
         color=(float(color[0]), float(color[1]), float(color[2])),
         falloff=float(subs["falloff"].values[0]) if "falloff" in subs else 0.0,
         deaddistance=deaddistance,
         where=node.open,
-        size=area_size(reader, subs, name),
-        angularfalloff=angularfalloff,
+        params=params,
     )
-
-
-def area_size(reader: CommandReader, subs: dict[str, Sub], name: str) -> float:
-    """The side of an area light from ``(size s)``, ``(side s)`` or ``(offset h)``."""
-    given = [(key, subs[key]) for key in ("size", "side", "offset") if key in subs]
-    if not given:
-        return DEFAULT_AREA_SIZE
-    if len(given) > 1:
-        keys = " and ".join(f"({key} ...)" for key, _ in given)
-        reader.warn(
-            f"light {name!r} gives {keys}; ({given[0][0]} ...) is used", given[1][1].node.open
-        )
-    key, sub = given[0]
-    value = float(sub.values[0])
-    if value < 0:
-        raise SceneError(f"({key} ...) must not be negative", sub.where)
-    return 2.0 * value if key == "offset" else value
 
 
 def read_camera(reader: CommandReader, node: _List, name: str) -> Camera:

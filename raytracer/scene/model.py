@@ -7,29 +7,20 @@ here beyond holding the numbers the file gave: transforms stay as lists of
 every definition keeps the :class:`~raytracer.core.errors.Location` it came from so
 that later errors (a singular transform, say) can still name file, line and column.
 
-Light kinds are stored in this project's own numbering (:class:`LightKind`),
-whatever dialect the file used.
+A light's kind is stored by its name in the light registry
+(:mod:`raytracer.lights.registry`: ``"point"``, ``"area"``, ...), whatever
+dialect's ``(type k)`` numbering the file used.
 """
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from raytracer.core.errors import Location
 
 Color = tuple[float, float, float]
-
-
-class LightKind(enum.IntEnum):
-    """Light types, numbered as in the Stanford dialect (``(type k)``)."""
-
-    AMBIENT = 0
-    DIRECTIONAL = 1
-    POINT = 2
-    AREA = 3  # a square panel sampled by points (docs/contract.md section 8)
-    SPOT = 4  # the Berkeley dialect's type 2: a point light with a cone (section 10)
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,23 +89,26 @@ class Mesh:
 
 @dataclass(frozen=True, slots=True)
 class Light:
-    """A light, before placement; ``kind`` is in this project's numbering.
+    """A light, before placement; ``kind`` names its kind in the light registry.
 
-    ``size`` is the side of an area light's square (0.3 unless the file gave
-    ``(size s)``, ``(side s)`` or ``(offset h)``, s = 2h); other kinds ignore it.
-    ``angularfalloff`` is a spot light's cone exponent x (docs/contract.md
-    section 10: the intensity is scaled by ``cos(theta)^x`` in front of the
-    light); other kinds ignore it.
+    ``params`` are the values only its kind reads, ``((key, value), ...)`` as
+    the kind's reader gave them: an area light's ``size``, the side of its square
+    (0.3 unless the file gave ``(size s)``, ``(side s)`` or ``(offset h)``,
+    s = 2h); a spot light's ``angularfalloff``, its cone exponent x
+    (docs/contract.md sections 8 and 10).
     """
 
     name: str
-    kind: LightKind
+    kind: str
     color: Color
     falloff: float
     deaddistance: float
     where: Location
-    size: float = 0.3
-    angularfalloff: float = 0.0
+    params: tuple[tuple[str, Any], ...] = ()
+
+    def param(self, key: str, default: Any = None) -> Any:
+        """The value of ``key`` in :attr:`params`, or ``default``."""
+        return next((value for name, value in self.params if name == key), default)
 
 
 @dataclass(frozen=True, slots=True)

@@ -307,7 +307,7 @@ def run_study_full(
         warnings.simplefilter("always")
         world = as_world(scene)
         # Light samples are a knob only where there is an area light to sample.
-        area_lights = len(world.lights.area_position)
+        area_lights = world.lights.sampled_count()
         points = (grid_points if grid else sweep)(quick=quick, area_lights=area_lights > 0)
         # The baseline is in every knob's sweep: render each distinct setting once.
         settings = list(dict.fromkeys(setting for _, setting in points))
@@ -472,7 +472,7 @@ def _reference_setting(world, reference, *, quick, size):
             )
         return None, image
     default = for_scene(
-        QUICK_REFERENCE if quick else REFERENCE, area_lights=len(world.lights.area_position) > 0
+        QUICK_REFERENCE if quick else REFERENCE, area_lights=world.lights.sampled_count() > 0
     )
     return replace(default, **dict(reference or {})), None
 

@@ -7,7 +7,8 @@ matrix of every instance. What comes out is structure-of-arrays:
   uses, built by the kind's own collector (:mod:`raytracer.shapes.registry`):
   the world never names a kind;
 * materials as columns indexed by material id;
-* lights per kind; the camera's eye and viewport corners.
+* lights per kind, each kind's set built by its collector
+  (:mod:`raytracer.lights.registry`); the camera's eye and viewport corners.
 
 Matrices are composed in full 4x4 form (parent x child, as docs/contract.md says) and then
 used as affine maps: only their top three rows act on points and vectors.
@@ -26,6 +27,9 @@ from numpy.typing import DTypeLike, NDArray
 
 from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.core.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
+from raytracer.lights import registry as light_kinds
+from raytracer.lights.base import LightArrays
+from raytracer.lights.base import check_reach as _check_reach
 from raytracer.scene import model, transforms
 from raytracer.shapes import registry
 from raytracer.shapes.base import ShapeSet
@@ -71,51 +75,30 @@ class LightSet:
     ----------
     ambient : (3,) float
         Sum of all ambient light colours (docs/contract.md: they add up to A).
-    directional_direction : (D, 3) float
-        Unit direction each directional light travels in.
-    directional_color : (D, 3) float
-    point_position : (P, 3) float
-    point_color : (P, 3) float
-    point_falloff : (P,) float
-    point_deaddistance : (P,) float
-    area_position : (A,) float
-        The centre of each area light's square.
-    area_u, area_v : (A, 3) float
-        The square's edges: the instance matrix applied to ``(s, 0, 0)`` and
-        ``(0, 0, s)``, s the side (docs/contract.md section 8). Zero for a side 0.
-    area_color : (A, 3) float
-    area_falloff : (A,) float
-    area_deaddistance : (A,) float
-    spot_position : (K, 3) float
-        Where each spot light is (docs/contract.md section 10).
-    spot_axis : (K, 3) float
-        The unit direction it points in: the instance matrix applied to (0, 0, -1).
-    spot_color : (K, 3) float
-    spot_falloff : (K,) float
-    spot_deaddistance : (K,) float
-    spot_exponent : (K,) float
-        Its ``angularfalloff`` x: the intensity is scaled by ``cos(theta)^x``.
+    kinds : tuple of LightArrays
+        The lights of each kind the scene has that shine directly, each kind's set
+        (:class:`raytracer.lights.base.LightArrays`) with its own columns, in the
+        light registry's order (the order the integrator adds their light in).
     """
 
-    ambient: NDArray
-    directional_direction: NDArray
-    directional_color: NDArray
-    point_position: NDArray
-    point_color: NDArray
-    point_falloff: NDArray
-    point_deaddistance: NDArray
-    area_position: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    area_u: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    area_v: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    area_color: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    area_falloff: NDArray = field(default_factory=lambda: np.zeros(0))
-    area_deaddistance: NDArray = field(default_factory=lambda: np.zeros(0))
-    spot_position: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    spot_axis: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    spot_color: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-    spot_falloff: NDArray = field(default_factory=lambda: np.zeros(0))
-    spot_deaddistance: NDArray = field(default_factory=lambda: np.zeros(0))
-    spot_exponent: NDArray = field(default_factory=lambda: np.zeros(0))
+    ambient: NDArray = field(default_factory=lambda: np.zeros(3))
+    kinds: tuple[LightArrays, ...] = ()
+
+    def of_kind(self, kind: str) -> LightArrays | None:
+        """The set of lights of kind ``kind`` (``"point"``, ...), None if there are none."""
+        return next((s for s in self.kinds if s.kind == kind), None)
+
+    def astype(self, dtype: DTypeLike) -> LightSet:
+        """The same lights with every float array in ``dtype``."""
+        return LightSet(self.ambient.astype(dtype), tuple(s.astype(dtype) for s in self.kinds))
+
+    def sampled_count(self) -> int:
+        """Lights sampled by ``--light-samples`` points (area lights)."""
+        return sum(s.count for s in self.kinds if s.sampled)
+
+    def positions(self) -> NDArray:
+        """``(K, 3)``: the points lights sit at (for the wall test), kind by kind."""
+        return np.concatenate([np.zeros((0, 3))] + [s.positions() for s in self.kinds])
 
 
 @dataclass(frozen=True)
@@ -199,7 +182,7 @@ class World:
             self,
             shapes=tuple(s.astype(dtype) for s in self.shapes),
             materials=cast(self.materials),
-            lights=cast(self.lights),
+            lights=self.lights.astype(dtype),
             camera=cast(self.camera),
         )
 
@@ -207,13 +190,7 @@ class World:
         """The largest absolute world coordinate of any geometry, light or the eye."""
         parts = [np.abs(self.camera.eye).max(initial=0.0)]
         parts.extend(s.extent() for s in self.shapes)
-        if len(self.lights.point_position):
-            parts.append(np.abs(self.lights.point_position).max())
-        if len(self.lights.spot_position):
-            parts.append(np.abs(self.lights.spot_position).max())
-        if len(self.lights.area_position):
-            reach = np.abs(self.lights.area_u) + np.abs(self.lights.area_v)
-            parts.append((np.abs(self.lights.area_position) + reach).max())
+        parts.extend(s.extent() for s in self.lights.kinds)
         return float(max(parts))
 
     def smallest_feature(self) -> float:
@@ -233,11 +210,8 @@ class _Collector:
     material_ids: dict[str, int]
     # One collector per registered primitive kind, by kind name.
     collectors: dict[str, Any]
-    ambient: NDArray = field(default_factory=lambda: np.zeros(3))
-    directional: list = field(default_factory=list)
-    point: list = field(default_factory=list)
-    area: list = field(default_factory=list)
-    spot: list = field(default_factory=list)
+    # One collector per registered light kind, by kind name.
+    lights: dict[str, Any] = field(default_factory=dict)
     camera: CameraRig | None = None
     # Objects one instance of each definition adds (from _check_size).
     sizes: dict[str, int] = field(default_factory=dict)
@@ -299,6 +273,7 @@ def flatten(
     options = registry.FlattenOptions(smooth=smooth, material_ids=ids)
     kinds = registry.kinds()
     out = _Collector(scene, ids, {kind.name: kind.collector(options) for kind in kinds})
+    out.lights = {kind.name: kind.collector() for kind in light_kinds.kinds()}
     limit = MAX_PRIMITIVES if max_primitives is None else max_primitives
     out.sizes = _check_size(scene, root, out.collectors, limit)
     _walk(out, root, np.eye(4))
@@ -401,11 +376,7 @@ def _walk(out: _Collector, group: model.Group, parent: NDArray) -> None:
             placed.append(inst)
         elif isinstance(target, model.Light):
             _check_in_range(inst, m, "light")
-            if target.kind == model.LightKind.AREA:
-                # The square's corners: the centre plus half of each edge, M S(s).
-                reach = np.abs(m[:3, 3]) + 0.5 * target.size * np.abs(m[:3, :3]).sum(axis=1)
-                _check_reach(inst, float(reach.max()), "area light")
-            _add_light(out, target, inst, m)
+            out.lights[target.kind].add(target, m, inst)
         elif isinstance(target, model.Camera):
             _check_in_range(inst, m, "camera")
             _check_invertible(inst, m, "camera")
@@ -426,16 +397,6 @@ def _check_in_range(inst: model.Instance, m: NDArray, what: str) -> None:
             f"instance '{inst.name}' places its {what} beyond the supported range: its"
             f" transform, composed with its groups', has entries up to {largest:.3g}"
             f" (magnitudes up to {MAX_MAGNITUDE:g}, docs/robustness.md)",
-            inst.where,
-        )
-
-
-def _check_reach(inst: model.Instance, reach: float, what: str) -> None:
-    if not reach <= MAX_MAGNITUDE:
-        raise SceneError(
-            f"instance '{inst.name}' places its {what} beyond the supported range: world"
-            f" coordinates reach {reach:.3g} (magnitudes up to {MAX_MAGNITUDE:g},"
-            " docs/robustness.md)",
             inst.where,
         )
 
@@ -540,56 +501,6 @@ def _condition_text(largest: float, smallest: float) -> str:
     return "infinite" if not smallest > 0 else f"{largest / smallest:.3g}"
 
 
-def _add_light(out: _Collector, light: model.Light, inst: model.Instance, m: NDArray) -> None:
-    color = np.asarray(light.color, dtype=np.float64)
-    if light.kind == model.LightKind.AMBIENT:
-        out.ambient = out.ambient + color
-    elif light.kind in (model.LightKind.DIRECTIONAL, model.LightKind.SPOT):
-        # Scaled by a power of two first (exact): a transform of 1e-200 still aims it.
-        direction = _near_unit(m[:3, :3] @ np.array([0.0, 0.0, -1.0]))
-        length = np.linalg.norm(direction)
-        what = "directional" if light.kind == model.LightKind.DIRECTIONAL else "spot"
-        if not (length > 0 and np.isfinite(length)):
-            raise SceneError(
-                f"{what} light instance '{inst.name}' has no direction: its transform "
-                "maps (0, 0, -1) to zero",
-                inst.where,
-            )
-        if light.kind == model.LightKind.DIRECTIONAL:
-            out.directional.append((direction / length, color))
-        else:
-            # A point light at M(origin) aimed along M(0, 0, -1) (docs/contract.md section 10).
-            out.spot.append(
-                (
-                    m[:3, 3].copy(),
-                    direction / length,
-                    color,
-                    light.falloff,
-                    light.deaddistance,
-                    light.angularfalloff,
-                )
-            )
-    elif light.kind == model.LightKind.POINT:
-        out.point.append((m[:3, 3].copy(), color, light.falloff, light.deaddistance))
-    elif light.kind == model.LightKind.AREA:
-        # The square of side s in the light's own x-z plane, placed by M.
-        u = m[:3, :3] @ np.array([light.size, 0.0, 0.0])
-        v = m[:3, :3] @ np.array([0.0, 0.0, light.size])
-        out.area.append((m[:3, 3].copy(), u, v, color, light.falloff, light.deaddistance))
-
-
-def _near_unit(v: NDArray) -> NDArray:
-    """``v`` times the power of two that brings its largest component into [0.5, 1).
-
-    Exact, so ``v / |v|`` keeps its bits, while ``|v|`` can no longer underflow to 0
-    (or overflow) on the way.
-    """
-    largest = float(np.max(np.abs(v)))
-    if not (largest > 0 and np.isfinite(largest)):
-        return v
-    return np.ldexp(v, -np.frexp(largest)[1])
-
-
 def _place_camera(camera: model.Camera, m: NDArray) -> CameraRig:
     def point(x: float, y: float, z: float) -> NDArray:
         return m[:3, :3] @ np.array([x, y, z]) + m[:3, 3]
@@ -623,30 +534,12 @@ def _material_table(materials: list[model.Material]) -> MaterialTable:
 
 
 def _light_set(out: _Collector) -> LightSet:
-    d_dir = np.array([d for d, _ in out.directional]).reshape(-1, 3)
-    d_col = np.array([c for _, c in out.directional]).reshape(-1, 3)
-    p = out.point
-    return LightSet(
-        ambient=out.ambient,
-        directional_direction=d_dir,
-        directional_color=d_col,
-        point_position=np.array([x[0] for x in p]).reshape(-1, 3),
-        point_color=np.array([x[1] for x in p]).reshape(-1, 3),
-        point_falloff=np.array([x[2] for x in p], dtype=np.float64),
-        point_deaddistance=np.array([x[3] for x in p], dtype=np.float64),
-        area_position=np.array([x[0] for x in out.area]).reshape(-1, 3),
-        area_u=np.array([x[1] for x in out.area]).reshape(-1, 3),
-        area_v=np.array([x[2] for x in out.area]).reshape(-1, 3),
-        area_color=np.array([x[3] for x in out.area]).reshape(-1, 3),
-        area_falloff=np.array([x[4] for x in out.area], dtype=np.float64),
-        area_deaddistance=np.array([x[5] for x in out.area], dtype=np.float64),
-        spot_position=np.array([x[0] for x in out.spot]).reshape(-1, 3),
-        spot_axis=np.array([x[1] for x in out.spot]).reshape(-1, 3),
-        spot_color=np.array([x[2] for x in out.spot]).reshape(-1, 3),
-        spot_falloff=np.array([x[3] for x in out.spot], dtype=np.float64),
-        spot_deaddistance=np.array([x[4] for x in out.spot], dtype=np.float64),
-        spot_exponent=np.array([x[5] for x in out.spot], dtype=np.float64),
-    )
+    sets = [collector.finish() for collector in out.lights.values()]
+    ambient = np.zeros(3)
+    for s in sets:
+        if s.ambient is not None:
+            ambient = ambient + s.ambient
+    return LightSet(ambient=ambient, kinds=tuple(s for s in sets if s.count))
 
 
 def load_world(path: str | Path, *, time: float = 0.0, smooth: bool = False) -> World:

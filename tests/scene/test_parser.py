@@ -15,7 +15,6 @@ from raytracer.scene.model import (
     Group,
     Instance,
     Light,
-    LightKind,
     Material,
     Mesh,
     Scene,
@@ -242,44 +241,44 @@ def test_berkeley_messages_use_the_keyword_as_written():
 @pytest.mark.parametrize(
     ("k", "kind"),
     [
-        (0, LightKind.AMBIENT),
-        (1, LightKind.DIRECTIONAL),
-        (2, LightKind.POINT),
-        (3, LightKind.AREA),
+        (0, "ambient"),
+        (1, "directional"),
+        (2, "point"),
+        (3, "area"),
     ],
 )
 def test_stanford_light_types(k, kind):
     scene = parse(f"(Material m (ma 1))\n(Light l (type {k}))")
     assert scene.dialect == "stanford"
-    assert scene.definitions["l"].kind is kind
+    assert scene.definitions["l"].kind == kind
 
 
 @pytest.mark.parametrize(
     ("k", "kind"),
     [
-        (0, LightKind.DIRECTIONAL),
-        (1, LightKind.POINT),
-        (2, LightKind.SPOT),
-        (3, LightKind.AMBIENT),
+        (0, "directional"),
+        (1, "point"),
+        (2, "spot"),
+        (3, "ambient"),
     ],
 )
 def test_berkeley_light_types(k, kind):
     scene = parse(f"(Material m (ka 1))\n(Light l (type {k}))")
-    assert scene.definitions["l"].kind is kind
+    assert scene.definitions["l"].kind == kind
 
 
 def test_dialect_is_decided_before_lights_are_read():
     # The light comes first, the material that makes the file Berkeley later.
     scene = parse("(Light l (type 3))\n(Light d)\n(Material m (kd 1))")
     assert scene.dialect == "berkeley"
-    assert scene.definitions["l"].kind is LightKind.AMBIENT
-    assert scene.definitions["d"].kind is LightKind.DIRECTIONAL  # default type 0
+    assert scene.definitions["l"].kind == "ambient"
+    assert scene.definitions["d"].kind == "directional"  # default type 0
 
 
 def test_a_file_without_materials_is_stanford():
     scene = parse("(Light l (type 1))")
     assert scene.dialect == "stanford"
-    assert scene.definitions["l"].kind is LightKind.DIRECTIONAL
+    assert scene.definitions["l"].kind == "directional"
 
 
 def test_color_alone_does_not_decide_the_dialect():
@@ -292,7 +291,7 @@ def test_mixed_dialects_warn_and_read_as_berkeley():
         r"t.scd:2:13: materials mix the keywords of both dialects",
     )
     assert scene.dialect == "berkeley"
-    assert scene.definitions["l"].kind is LightKind.AMBIENT
+    assert scene.definitions["l"].kind == "ambient"
     assert scene.definitions["a"].ma == 0.1
     assert scene.definitions["b"].ml == 0.2
 
@@ -364,21 +363,19 @@ def test_sphere_unknown_sub_command():
 
 def test_light_defaults():
     light = defs("(Light l)")["l"]
-    assert light == Light(
-        "l", LightKind.AMBIENT, (0.0, 0.0, 0.0), 0.0, 0.1, Location("t.scd", 1, 1)
-    )
+    assert light == Light("l", "ambient", (0.0, 0.0, 0.0), 0.0, 0.1, Location("t.scd", 1, 1))
 
 
 def test_light_values():
     light = defs("(Light l (type 2) (color 1 .5 .25) (falloff 2) (deaddistance 0))")["l"]
-    assert light.kind is LightKind.POINT
+    assert light.kind == "point"
     assert light.color == (1.0, 0.5, 0.25)
     assert (light.falloff, light.deaddistance) == (2.0, 0.0)
 
 
 def test_light_type_may_be_written_as_a_float_or_expression():
-    assert defs("(Light l (type 2.0))")["l"].kind is LightKind.POINT
-    assert defs("(Light l (type {1+1}))")["l"].kind is LightKind.POINT
+    assert defs("(Light l (type 2.0))")["l"].kind == "point"
+    assert defs("(Light l (type {1+1}))")["l"].kind == "point"
 
 
 @pytest.mark.parametrize("k", ["4", "-1", "1.5", "100"])
@@ -1130,9 +1127,9 @@ def test_course_scene1_values():
     assert d["sphere3mat"].msm == 0.5
     assert d["sph2"] == Sphere("sph2", 2.5, "sphere2mat", d["sph2"].where)
     assert [d[n].kind for n in ("amb", "dir", "pt")] == [
-        LightKind.AMBIENT,
-        LightKind.DIRECTIONAL,
-        LightKind.POINT,
+        "ambient",
+        "directional",
+        "point",
     ]
     assert (d["pt"].falloff, d["pt"].deaddistance) == (1.0, 1.0)
     assert (d["dir"].falloff, d["dir"].deaddistance) == (0.0, 0.1)
@@ -1157,10 +1154,10 @@ def test_course_ellipsoids_values():
     d = scene.definitions
     assert scene.dialect == "berkeley"
     assert [d[n].kind for n in ("amb", "dir", "pt", "sunlt")] == [
-        LightKind.AMBIENT,
-        LightKind.DIRECTIONAL,
-        LightKind.POINT,
-        LightKind.POINT,
+        "ambient",
+        "directional",
+        "point",
+        "point",
     ]
     pink = d["pinkmat"]
     assert (pink.ma, pink.ml, pink.ms, pink.msp, pink.msm, pink.mt, pink.mtn) == (
@@ -1190,8 +1187,8 @@ def test_course_ellipsoids_values():
 )
 def test_area_light_sides(keys, side):
     scene = parse(f"(Material m (ma 1))\n(Light l (type 3) {keys})")
-    assert scene.definitions["l"].kind is LightKind.AREA
-    assert scene.definitions["l"].size == side
+    assert scene.definitions["l"].kind == "area"
+    assert scene.definitions["l"].param("size") == side
 
 
 def test_an_area_light_side_must_not_be_negative():
@@ -1204,4 +1201,4 @@ def test_two_ways_of_giving_the_side_warn_and_size_wins():
         "(Material m (ma 1))\n(Light l (type 3) (offset 2) (size 1))",
         r"light 'l' gives \(size \.\.\.\) and \(offset \.\.\.\); \(size \.\.\.\) is used",
     )
-    assert scene.definitions["l"].size == 1.0
+    assert scene.definitions["l"].param("size") == 1.0
