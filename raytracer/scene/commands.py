@@ -3,9 +3,9 @@
 Each reader takes the :class:`~raytracer.scene.parser.CommandReader`, the
 command's list and (but for ``Render``) its name, and reads the sub-commands
 through the reader's public methods, as a primitive kind's reader does. The
-light types are numbered by the file's dialect (docs/contract.md section 1);
-an area light's side is ``(size s)``, ``(side s)`` or ``(offset h)`` (section
-8), a spot light's cone ``(angularfalloff x)`` (section 10). A group's
+light types are numbered by the file's dialect (docs/contract.md section 1), as
+each registered light kind says (:mod:`raytracer.lights.registry`), and each kind
+reads its own sub-commands (an area light's side, a spot light's cone). A group's
 instances place what was defined before it, moved by ``T``, ``S``, ``R`` and
 ``Xform``; a student's ``(TRI ...)`` in a group becomes a one-triangle mesh.
 
