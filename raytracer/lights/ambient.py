@@ -7,7 +7,7 @@ whatever their transforms. Its set shines on nothing directly (``count`` 0).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,11 +24,11 @@ class AmbientLights(LightArrays):
     kind = "ambient"
 
 
-@dataclass
 class AmbientCollector:
     """The ambient lights' colours, summed in placement order."""
 
-    total: NDArray = field(default_factory=lambda: np.zeros(3))
+    def __init__(self) -> None:
+        self.total = np.zeros(3)
 
     def add(self, light, matrix: NDArray, instance) -> None:
         """One light instance placed by the ``(4, 4)`` world matrix."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -192,11 +192,11 @@ class AreaLights(LightArrays):
             yield light
 
 
-@dataclass
 class AreaCollector:
     """Each area light: the square of side s in its own x-z plane, placed by ``M``."""
 
-    placed: list = field(default_factory=list)
+    def __init__(self) -> None:
+        self.placed: list = []
 
     def add(self, light, m: NDArray, instance) -> None:
         """One light instance placed by the ``(4, 4)`` world matrix."""

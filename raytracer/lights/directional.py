@@ -11,7 +11,7 @@ them from hitting the surface they leave.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,7 +22,6 @@ from raytracer.lights import registry
 from raytracer.lights.base import LightArrays, LightSample, aim, rows
 
 
-@dataclass(frozen=True)
 class DirectionalSample(LightSample):
     """A light at infinity: one ``to_light (3, 1)`` and ``intensity (3, 1)`` for every point."""
 
@@ -70,11 +69,11 @@ class DirectionalLights(LightArrays):
         yield sample(self.direction[index], self.color[index])
 
 
-@dataclass
 class DirectionalCollector:
     """Each directional light along ``M (0, 0, -1)``."""
 
-    placed: list = field(default_factory=list)
+    def __init__(self) -> None:
+        self.placed: list = []
 
     def add(self, light, matrix: NDArray, instance) -> None:
         """One light instance placed by the ``(4, 4)`` world matrix."""

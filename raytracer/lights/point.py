@@ -12,7 +12,7 @@ the light sits on does not shadow it.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -154,11 +154,11 @@ class PointLights(LightArrays):
         yield light
 
 
-@dataclass
 class PointCollector:
     """Each point light at ``M (origin)``."""
 
-    placed: list = field(default_factory=list)
+    def __init__(self) -> None:
+        self.placed: list = []
 
     def add(self, light, matrix: NDArray, instance) -> None:
         """One light instance placed by the ``(4, 4)`` world matrix."""

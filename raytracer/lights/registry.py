@@ -14,10 +14,11 @@ A kind is registered once, with :func:`register`, as a :class:`LightKind`:
   (:class:`raytracer.lights.base.LightArrays`).
 
 Kinds are kept in registration order, which is the order the integrator adds
-their light in: the built-in ones (:mod:`raytracer.lights`: ambient,
-directional, point, spot, area) first, then kinds registered from outside the
-package. Nothing else in the renderer names a kind: ``tests/test_plugin_light.py``
-registers a segment light from outside and renders it.
+their light in: the built-in ones (:data:`raytracer.lights.BUILT_IN`: ambient,
+directional, point, spot, area; imported on first use) first, then kinds
+registered from outside the package. Nothing else in the renderer names a
+kind: ``tests/test_plugin_light.py`` registers a segment light from outside and
+renders it.
 """
 
 from __future__ import annotations
@@ -89,16 +90,25 @@ class LightKind:
 
 
 _KINDS: dict[str, LightKind] = {}
+_LOADED = False
 
 
 def register(kind: LightKind) -> LightKind:
     """Add a kind (or replace the kind of the same name); returns it.
+
+    The built-in kinds are registered first, so that they keep their place ahead
+    of any other kind.
 
     Raises
     ------
     ValueError
         A dialect it names is unknown, or its type number is another kind's there.
     """
+    _load_built_in()
+    return _add(kind)
+
+
+def _add(kind: LightKind) -> LightKind:
     for dialect, number in kind.types.items():
         if dialect not in DIALECTS:
             raise ValueError(f"unknown dialect {dialect!r} (expected one of {DIALECTS})")
@@ -111,6 +121,18 @@ def register(kind: LightKind) -> LightKind:
     return kind
 
 
+def _load_built_in() -> None:
+    """Register the built-in kinds, once (imported on first use: start-up stays light)."""
+    global _LOADED
+    if _LOADED:
+        return
+    _LOADED = True
+    from raytracer.lights import built_in_kinds
+
+    for kind in built_in_kinds():
+        _add(kind)
+
+
 def unregister(name: str) -> None:
     """Remove a kind registered from outside the package (a test's plugin, say)."""
     _KINDS.pop(name, None)
@@ -118,8 +140,7 @@ def unregister(name: str) -> None:
 
 def kinds() -> tuple[LightKind, ...]:
     """Every registered kind, in registration order (the built-in ones first)."""
-    import raytracer.lights  # noqa: F401  (registers the built-in kinds)
-
+    _load_built_in()
     return tuple(_KINDS.values())
 
 

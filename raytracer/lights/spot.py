@@ -11,7 +11,7 @@ the point, x its ``(angularfalloff x)``. Its shadow rays are a point light's
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,11 +136,11 @@ class SpotLights(LightArrays):
         yield light
 
 
-@dataclass
 class SpotCollector:
     """Each spot light: a point light at ``M (origin)`` aimed along ``M (0, 0, -1)``."""
 
-    placed: list = field(default_factory=list)
+    def __init__(self) -> None:
+        self.placed: list = []
 
     def add(self, light, matrix: NDArray, instance) -> None:
         """One light instance placed by the ``(4, 4)`` world matrix."""

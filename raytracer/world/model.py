@@ -28,13 +28,13 @@ from numpy.typing import DTypeLike, NDArray
 from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.core.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
 from raytracer.lights import registry as light_kinds
-from raytracer.lights.base import LightArrays
 from raytracer.lights.base import check_reach as _check_reach
 from raytracer.scene import model, transforms
 from raytracer.shapes import registry
 from raytracer.shapes.base import ShapeSet
 
 if TYPE_CHECKING:
+    from raytracer.lights.base import LightArrays
     from raytracer.world.textures import TextureTable
 
 # The most objects a scene may expand to unless flatten() is told otherwise
