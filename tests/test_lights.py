@@ -7,8 +7,10 @@ rays up to (not onto) the light. Directional: ``l = -direction``, ``I = colour``
 import numpy as np
 import pytest
 
-from raytracer.lights import directional, point
-from raytracer.lights.base import MAX_ATTENUATION
+from raytracer.lights import directional, point, registry
+from raytracer.lights.base import MAX_ATTENUATION, LightArrays
+from raytracer.scene import parse_scene
+from raytracer.world.model import flatten
 
 COLOUR = np.array([0.9, 0.6, 0.3])
 
@@ -88,3 +90,40 @@ def test_directional_light():
     assert s.to_light.ravel().tolist() == [0.0, 0.6, 0.8]
     assert s.intensity.ravel().tolist() == COLOUR.tolist()
     assert s.distance == np.inf
+
+
+# ---------------------------------------------------------------------------------------
+# The registry and the world's light sets (raytracer/lights/registry.py, base.py)
+
+
+def test_the_dialects_number_the_built_in_kinds_as_the_contract_says():
+    stanford = {k: kind.name for k, kind in registry.numbering("stanford").items()}
+    berkeley = {k: kind.name for k, kind in registry.numbering("berkeley").items()}
+    assert stanford == {0: "ambient", 1: "directional", 2: "point", 3: "area"}
+    assert berkeley == {0: "directional", 1: "point", 2: "spot", 3: "ambient"}
+    # The integrator adds light in this order; it fixes the images' sums to the bit.
+    assert registry.names()[:5] == ("ambient", "directional", "point", "spot", "area")
+
+
+LIT_ROOM = """(Material m (ml 1)) (Sphere s (material m)) (Camera c)
+(Light a (type 0) (color .1 .2 .3)) (Light b (type 0) (color .2 .2 .2))
+(Light p (type 2) (color 1 1 1)) (Light q (type 2)) (Light z (type 3) (size 2))
+(G g (I c1 c) (I s1 s (T 0 0 -5)) (I a1 a) (I b1 b) (I p1 p (T 1 2 3)) (I q1 q (T 0 -7 0))
+     (I z1 z (T 0 9 0)))
+(Render g)"""
+
+
+def test_the_world_keeps_a_set_per_kind_that_shines_in_registry_order():
+    lights = flatten(parse_scene(LIT_ROOM)).lights
+    # Ambient lights add up to A and shine on nothing directly: no set of their own.
+    np.testing.assert_allclose(lights.ambient, [0.3, 0.4, 0.5], rtol=1e-15)
+    assert [s.kind for s in lights.kinds] == ["point", "area"]
+    assert isinstance(lights.of_kind("point"), LightArrays) and lights.of_kind("spot") is None
+    assert lights.of_kind("point").lit().tolist() == [True, False]  # q is black
+    # The wall test's points: where point-like lights sit, not an area light's centre.
+    assert lights.positions().tolist() == [[1, 2, 3], [0, -7, 0]]
+    assert lights.sampled_count() == 1
+    # The largest coordinate a light reaches: the area light's corner at y = 9, x = 1.
+    assert flatten(parse_scene(LIT_ROOM)).coordinate_scale() == 9.0
+    single = lights.astype(np.float32)
+    assert single.ambient.dtype == single.of_kind("area").u.dtype == np.float32
