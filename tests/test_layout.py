@@ -40,9 +40,12 @@ LAYERS = (
 KNOWN_UPWARD: dict[tuple[str, str], str] = {
     ("raytracer.scene.parser", "raytracer.shapes.registry"): "the parser asks the shape"
     " registry for the reader of a shape command",
+    ("raytracer.scene.commands", "raytracer.lights.registry"): "the light reader asks the"
+    " light registry which kind a (type k) is",
 }
 KNOWN_CYCLES: dict[tuple[str, ...], str] = {
     (
+        "raytracer.lights.registry",
         "raytracer.scene.commands",
         "raytracer.scene.materials",
         "raytracer.scene.parser",

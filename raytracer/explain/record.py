@@ -33,7 +33,7 @@ from raytracer.core.hits import Hits, SurfaceHits
 from raytracer.core.rays import REFLECTION, REFRACTION, RayBatch, Rays, ShadowBatch
 from raytracer.explain.tree import Hit, LightTerm, Material, Node
 from raytracer.integrator.recording import PassRecorder
-from raytracer.lights.samples import LightSample
+from raytracer.lights.base import LightSample
 from raytracer.world.model import World
 
 VIA = {0: None, REFLECTION: "reflected", REFRACTION: "transmitted"}

@@ -3,7 +3,7 @@
 Each number of a scene is inside the supported range (:mod:`raytracer.limits`),
 but a pixel multiplies several of them: the object colour C, a coefficient,
 a light's colour and its attenuation (at most
-:data:`~raytracer.lights.samples.MAX_ATTENUATION`), and, bounce after bounce, the ``mr``
+:data:`~raytracer.lights.base.MAX_ATTENUATION`), and, bounce after bounce, the ``mr``
 and ``mt`` (tinted: ``mt * C``) of the surfaces a ray came through. A scene of
 ``(mr 1e49)`` mirrors facing each other reaches 1e490 after ten bounces, which
 would overflow and render as "floating-point trouble". :func:`check_headroom`
@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from raytracer.integrator.plan import Plan
-from raytracer.lights.samples import MAX_ATTENUATION
+from raytracer.lights.base import MAX_ATTENUATION
 from raytracer.world.model import World
 
 __all__ = ["LIMIT_EXPONENT", "check_headroom", "headroom_exponent"]
@@ -76,8 +76,8 @@ def check_headroom(world: World, plan: Plan, dtype: np.dtype) -> None:
 
     color = largest(m.color)
     specular = max(color, 1.0) * max(largest(m.msm), 1.0) + largest(m.msm)
-    colors = (L.directional_color, L.point_color, L.spot_color, L.area_color, L.ambient)
-    lights = sum(len(c) for c in colors[:4]) + 1
+    colors = (L.colors(), L.ambient)
+    lights = len(colors[0]) + 1
     tint = color if plan.tint else 1.0
     growth = max(
         (float(v) for v in np.abs(m.mr) + np.abs(m.mt) * (tint if plan.transmission else 0.0)),

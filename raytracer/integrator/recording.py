@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from raytracer.core.hits import Hits, SurfaceHits
 from raytracer.core.rays import RayBatch, ShadowBatch
-from raytracer.lights.samples import LightSample
+from raytracer.lights.base import LightSample
 
 
 class PassRecorder(Protocol):

@@ -243,10 +243,8 @@ def float32_reach(world: World) -> float:
     """
     m, lights = world.materials, world.lights
     values = [world.coordinate_scale()]
-    for column in (m.color, m.ma, m.ml, m.ms, m.mr, m.mt, lights.ambient):
+    for column in (m.color, m.ma, m.ml, m.ms, m.mr, m.mt, lights.ambient, lights.colors()):
         values.append(float(np.abs(column).max(initial=0.0)))
-    for name in ("directional_color", "point_color", "spot_color", "area_color"):
-        values.append(float(np.abs(getattr(lights, name)).max(initial=0.0)))
     return max(values)
 
 

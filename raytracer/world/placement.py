@@ -21,14 +21,6 @@ from numpy.typing import NDArray
 
 from raytracer.scene import model
 
-# The World's light kinds by the name the integrator gives their passes.
-LIGHT_KINDS = {
-    "directional": model.LightKind.DIRECTIONAL,
-    "point": model.LightKind.POINT,
-    "area": model.LightKind.AREA,
-    "spot": model.LightKind.SPOT,
-}
-
 
 @dataclass(frozen=True)
 class Placement:
@@ -40,18 +32,19 @@ class Placement:
         Per primitive kind (``"sphere"``, ``"triangle"``, ...): the number of
         primitives placed up to and including each of its K instances, and the
         instances, in the order the kind's primitives are numbered.
-    lights : dict of LightKind to tuple of Instance
-        Per light kind, the instance of each light, in the LightSet's row order.
+    lights : dict of str to tuple of Instance
+        Per light kind (its registry name), the instance of each light, in the order
+        of the kind's light set.
     """
 
     primitives: Mapping[str, tuple[NDArray, tuple[model.Instance, ...]]]
-    lights: Mapping[model.LightKind, tuple[model.Instance, ...]]
+    lights: Mapping[str, tuple[model.Instance, ...]]
 
     @classmethod
     def of(
         cls,
         primitives: Mapping[str, tuple[Sequence[int], Sequence[model.Instance]]],
-        lights: Mapping[model.LightKind, Sequence[model.Instance]],
+        lights: Mapping[str, Sequence[model.Instance]],
     ) -> Placement:
         """A placement from the flattener's lists (the counts as an array, 8 bytes each)."""
         return cls(
@@ -87,5 +80,5 @@ class Placement:
 
     def light(self, kind: str, index: int) -> model.Instance | None:
         """The instance of light ``index`` of a kind (``"point"``, ``"area"``, ...)."""
-        insts = self.lights.get(LIGHT_KINDS[kind], ())
+        insts = self.lights.get(kind, ())
         return insts[index] if 0 <= index < len(insts) else None

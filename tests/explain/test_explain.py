@@ -318,12 +318,12 @@ def test_text_names_what_blocks_a_light():
 
 def test_an_area_light_shaded_in_several_blocks(monkeypatch):
     """Blocks of (sample, hit) pairs: each hit's entry comes from the block it is in."""
-    from raytracer.integrator import loop as integrator
+    from raytracer.lights import area as area_lights
 
     world = flatten(load_scene(DATA / "room.scd"))
     options = {"size": (20, 15), "spp": 16, "light_samples": 4}
     image = render(world, **options).astype(np.float32)  # in blocks of 8192 hits
-    monkeypatch.setattr(integrator, "PAIR_BLOCK", 12)  # 3 hits a block with 4 samples
+    monkeypatch.setattr(area_lights, "PAIR_BLOCK", 12)  # 3 hits a block with 4 samples
     for tree in explain_pixels(world, [(10, 13), (6, 8), (15, 10)], **options):
         x, y = tree.pixel
         assert np.array_equal(np.float32(tree.color), image[y, x]), (x, y)
