@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 import raytracer
 from raytracer.core.errors import Location, SceneError
 from raytracer.scene import parse_scene
-from raytracer.scene.parser import MATERIAL, Arity
+from raytracer.scene.syntax import MATERIAL, Arity
 from raytracer.shapes import registry
 from raytracer.shapes.base import Shape, ShapeSet, Surface, box_spheres, cast_floats
 from raytracer.world.model import flatten

@@ -87,8 +87,7 @@ def shape_of(profile, closed, world, dtype=np.float64) -> axial.AxialShapes:
     inverse = inverse_map(world)
     n = len(world)
     return axial.AxialShapes.of(
-        profile,
-        closed,
+        axial.AxialKernel(profile, closed),
         np.arange(n),
         world.astype(dtype),
         inverse.astype(dtype),

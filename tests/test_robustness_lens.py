@@ -46,9 +46,9 @@ def lenses(world_from_object, k) -> Lenses:
     w = np.asarray(world_from_object, dtype=np.float64).reshape(-1, 3, 4)
     full = np.concatenate([w, np.tile([0.0, 0.0, 0.0, 1.0], (len(w), 1, 1))], axis=1)
     inverse = np.linalg.inv(full)[:, :3]
-    (shape,) = LensSet(w, inverse, np.asarray(k, float).reshape(-1), np.zeros(len(w), int)).shapes(
-        0
-    )
+    (shape,) = LensSet(
+        w, inverse, np.zeros(len(w), int), k=np.asarray(k, float).reshape(-1)
+    ).shapes(0)
     return shape
 
 

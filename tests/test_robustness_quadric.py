@@ -68,10 +68,10 @@ def quadrics(world_from_object, coeffs, box) -> Quadrics:
     quadric_set = QuadricSet(
         w,
         inverse,
-        normalized(coeffs)[None],
-        np.asarray(box, float).reshape(1, 6),
-        np.array([is_convex(coeffs)]),
         np.zeros(1, np.intp),
+        coeffs=normalized(coeffs)[None],
+        box=np.asarray(box, float).reshape(1, 6),
+        convex=np.array([is_convex(coeffs)]),
     )
     (shape,) = quadric_set.shapes(0)
     return shape

@@ -37,17 +37,12 @@ from raytracer.scene.model import (
     Mesh,
     Transform,
 )
-from raytracer.scene.parser import (
-    _ONE,
-    _RGB,
-    MATERIAL,
-    Arity,
-    CommandReader,
-    Sub,
-    _List,
-    _noun,
-    _where,
-)
+from raytracer.scene.parser import CommandReader, _noun
+from raytracer.scene.syntax import MATERIAL, Arity, Sub
+from raytracer.scene.syntax import ONE as _ONE
+from raytracer.scene.syntax import RGB as _RGB
+from raytracer.scene.syntax import Node as _List
+from raytracer.scene.syntax import where as _where
 
 # (type k) in each dialect, mapped to this project's (Stanford) numbering.
 _LIGHT_KINDS = {

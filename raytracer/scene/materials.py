@@ -24,19 +24,13 @@ from pathlib import Path
 
 from raytracer.core.errors import SceneError
 from raytracer.scene.model import Material
-from raytracer.scene.parser import (
-    _BERKELEY,
-    _ONE,
-    _RGB,
-    _STANFORD,
-    Arity,
-    CommandReader,
-    Sub,
-    _head,
-    _Item,
-    _List,
-    _where,
-)
+from raytracer.scene.parser import _BERKELEY, _STANFORD, CommandReader, _head
+from raytracer.scene.syntax import ONE as _ONE
+from raytracer.scene.syntax import RGB as _RGB
+from raytracer.scene.syntax import Arity, Sub
+from raytracer.scene.syntax import Item as _Item
+from raytracer.scene.syntax import Node as _List
+from raytracer.scene.syntax import where as _where
 
 # What a material's keywords may be written as: the Berkeley ones, and a
 # student's "md" (diffuse) for ml. Either dialect reads them all.

@@ -46,7 +46,6 @@ import math
 import re
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from raytracer.core.errors import Location, SceneError, SceneWarning
@@ -62,6 +61,10 @@ from raytracer.scene.model import (
     Material,
     Scene,
 )
+from raytracer.scene.syntax import Arity, Sub
+from raytracer.scene.syntax import Item as _Item
+from raytracer.scene.syntax import Node as _List
+from raytracer.scene.syntax import where as _where
 
 __all__ = ["load_scene", "parse_scene"]
 
@@ -76,6 +79,13 @@ def _commands() -> tuple[str, ...]:
     from raytracer.shapes import registry
 
     return (*_OWN_COMMANDS[:1], *registry.commands(), *_OWN_COMMANDS[1:])
+
+
+def _is_command(word: str) -> bool:
+    """Whether a word is a top-level command (a kind's found by the registry's naming rule)."""
+    from raytracer.shapes import registry
+
+    return word in _OWN_COMMANDS or registry.for_command(word) is not None
 
 
 # The Berkeley material keywords and the Stanford ones they stand for.
@@ -110,25 +120,6 @@ def _noun(definition: Definition) -> str:
 # Pass 1: the tree of parenthesised lists
 
 
-@dataclass(slots=True, eq=False)
-class _List:
-    """A parenthesised list: its items are tokens (never parentheses) and lists."""
-
-    open: Location
-    items: list[_Item] = field(default_factory=list)
-    close: Location | None = None
-    # Whether a top-level command keyword starts one of its sub-lists, as in
-    # "(Material m (color 1 0 0)" followed by "(Sphere ...": a forgotten ')'.
-    holds_command: bool = False
-
-
-_Item = Token | _List
-
-
-def _where(item: _Item) -> Location:
-    return item.where if isinstance(item, Token) else item.open
-
-
 def _describe(item: _Item) -> str:
     """Show an item as a student would recognise it in their file."""
     if isinstance(item, _List):
@@ -146,7 +137,7 @@ def _describe(item: _Item) -> str:
 
 def _build_tree(tokens: Iterable[Token]) -> list[_List]:
     """Group tokens into the top-level commands, iteratively (any depth is fine)."""
-    known = frozenset(_commands())
+    known = functools.cache(_is_command)
     commands: list[_List] = []
     stack: list[_List] = []
     for token in tokens:
@@ -168,7 +159,7 @@ def _build_tree(tokens: Iterable[Token]) -> list[_List]:
         else:
             node = stack[-1]
             nested = len(stack) > 1 and not node.items
-            if nested and token.kind is TokenKind.WORD and token.text in known:
+            if nested and token.kind is TokenKind.WORD and known(token.text):
                 stack[-2].holds_command = True
             node.items.append(token)
     if stack:
@@ -241,51 +232,6 @@ def _detect_dialect(
 
 # --------------------------------------------------------------------------
 # Pass 3: the commands
-
-
-@dataclass(frozen=True, slots=True)
-class Arity:
-    """What a sub-command takes: ``low`` to ``high`` numbers, or one name.
-
-    ``args`` names the values for messages, as in ``(color r g b)``.
-    """
-
-    args: str
-    low: int
-    high: int
-    name: bool = False
-    # A value that is no number at all (a lone '.') warns and reads as this,
-    # instead of being an error; None: an error.
-    malformed: float | None = None
-    # One quoted file name, as in (texture "file.png"), instead of numbers.
-    file: bool = False
-    # Numbers must lie in the supported range (raytracer.core.limits); False for the
-    # values of (R deg ax ay az), whose matrix is bounded whatever they are.
-    bounded: bool = True
-
-    def usage(self, key: str) -> str:
-        return f"({key} {self.args})"
-
-
-_ONE = Arity("x", 1, 1)
-_RGB = Arity("r g b", 3, 3)
-# The (material m) sub-command every primitive kind takes.
-MATERIAL = {"material": Arity("m", 1, 1, name=True)}
-
-
-@dataclass(frozen=True, slots=True)
-class Sub:
-    """A sub-command that was read: its list, and its values with their tokens."""
-
-    node: _List
-    key: str  # as written (ka, not ma)
-    values: tuple[float | str, ...]
-    tokens: tuple[_Item, ...]
-
-    @property
-    def where(self) -> Location:
-        """Where its first value is, for messages about it."""
-        return _where(self.tokens[0]) if self.tokens else self.node.open
 
 
 class CommandReader:

@@ -4,8 +4,12 @@
   (:class:`~raytracer.shapes.base.ShapeSet` for the world's arrays,
   :class:`~raytracer.shapes.base.Shape` for ray queries);
 * :mod:`~raytracer.shapes.registry`: how a kind joins the scene format and the
-  world (built-in kinds register themselves below; plugins call
-  :func:`~raytracer.shapes.registry.register`);
+  world, and where each kind's ids come (its ``order``); the kinds the scene model
+  defines register below, the others when a scene first uses their command, found
+  by the registry's naming rule (``Torus`` in :mod:`raytracer.shapes.torus`);
+* :mod:`~raytracer.shapes.affine`: the base of the kinds that are a canonical solid
+  under an affine map: it reads their commands, collects their instances, keeps
+  their arrays and maps, and hands their kernels the rays;
 * one module per kind: :mod:`~raytracer.shapes.sphere_set` (``Sphere``, with the
   kernels in :mod:`~raytracer.shapes.spheres` and
   :mod:`~raytracer.shapes.ellipsoids`), :mod:`~raytracer.shapes.mesh_set`
@@ -14,12 +18,7 @@
   :mod:`~raytracer.shapes.cone` (sharing :mod:`~raytracer.shapes.axial`),
   :mod:`~raytracer.shapes.lens`, :mod:`~raytracer.shapes.quadric`,
   :mod:`~raytracer.shapes.torus` and :mod:`~raytracer.shapes.superquadric`,
-  each with its kernel in a ``*_kernel`` module. These six are imported the first
-  time a scene uses their command (:data:`~raytracer.shapes.registry.LAZY`).
-
-Global primitive ids number the world's kinds in the order of
-:data:`~raytracer.shapes.registry.BUILT_IN` (spheres first, in world order, then
-triangles, then the section 9 kinds), then any plugin kinds.
+  each with its kernel in a ``*_kernel`` module.
 """
 
 from raytracer.shapes import registry  # isort: skip

@@ -12,23 +12,34 @@ the affine map ``W = M F`` (as a sphere is the unit sphere under ``M S(r)``).
 The kernel (:mod:`.axial_kernel`) only ever sees the canonical solid, in object
 space.
 
-Here: the frame, the world's arrays (:class:`AxialSet`, subclassed by each kind
-with its name and profile), the form rays use (:class:`AxialShapes`: closed and
-open primitives are two shapes, so the kernel never branches on it per
-primitive), the shared reader of the two commands and the collector.
+Here: the frame, the kernel (:class:`AxialKernel`, one per profile and
+closedness: closed and open primitives are two shapes, so the kernel never
+branches on it per primitive), the world's arrays (:class:`AxialSet`,
+subclassed by each kind with its name and profile), and what the two commands
+share: their sub-commands and range checks (:func:`axial_kind` declares a kind
+on :mod:`.affine`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
 from raytracer.core.errors import SceneError
-from raytracer.shapes import registry
+from raytracer.shapes.affine import (
+    AffineKernel,
+    AffineKind,
+    AffineSet,
+    AffineShapes,
+    Given,
+    Param,
+    column,
+)
 from raytracer.shapes.axial_kernel import (
     Profile,
     end_disc_bounds,
@@ -37,17 +48,16 @@ from raytracer.shapes.axial_kernel import (
     press_roots,
     surface,
 )
-from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
 
 __all__ = [
-    "AxialCollector",
+    "AxialKernel",
     "AxialSet",
     "AxialShapes",
     "Profile",
+    "axial_kind",
     "end_disc_bounds",
     "frame",
     "press_roots",
-    "read_axial",
 ]
 
 # A definition whose radius and height differ by more than this factor is a
@@ -97,52 +107,87 @@ def frame(bottom, top, radius: float) -> NDArray:
 # The world's arrays and the form rays use
 
 
+class AxialKernel(AffineKernel):
+    """The canonical solid of one profile, all closed or all open (:mod:`.axial_kernel`).
+
+    Its derived column ``mismatch (3, 4, P)`` is :func:`.axial_kernel.inverse_mismatch`
+    of each primitive's maps, worked out once per shape.
+    """
+
+    chunk_elements: ClassVar[int] = 1 << 14
+
+    def __init__(self, profile: Profile, closed: bool) -> None:
+        self.profile = profile
+        self.closed = closed
+
+    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+        """Hit distances (:func:`.axial_kernel.intersect`)."""
+        return intersect(
+            self.profile, self.closed, object_from_world, origins, directions, t_min, t_max
+        )
+
+    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+        """Hit points, normals and bands (:func:`.axial_kernel.surface`)."""
+        return surface(
+            self.profile,
+            self.closed,
+            world_from_object,
+            object_from_world,
+            origins,
+            directions,
+            t,
+            columns["mismatch"].transpose(2, 0, 1),
+        )
+
+    def bounds(self, world_from_object, columns):
+        """Boxes ``(lo, hi)``, each ``(P, 3)``: see :func:`end_disc_bounds`."""
+        return end_disc_bounds(world_from_object, self.profile.top_radius)
+
+    def derived(self, world_from_object, object_from_world):
+        """``mismatch``, component-major ``(3, 4, P)``."""
+        mismatch = inverse_mismatch(world_from_object, object_from_world)
+        return {"mismatch": mismatch.transpose(1, 2, 0)}
+
+
+class AxialShapes(AffineShapes):
+    """Canonical solids of one kind, all closed or all open, for ray queries.
+
+    Convex even when open: a line meets the side at most twice, and a shadow ray
+    leaving the outside of the side outwards never comes back to it (from the
+    inside of an open one the hit is not "outside", so it is not left out).
+    """
+
+    @property
+    def profile(self) -> Profile:
+        """The kind's lateral surface."""
+        return self.kernel.profile
+
+    @property
+    def closed(self) -> bool:
+        """Whether the solids have their end discs."""
+        return self.kernel.closed
+
+
 @dataclass(frozen=True)
-class AxialSet:
+class AxialSet(AffineSet):
     """Every instance of one axial kind: the canonical solid under ``(P, 3, 4)`` maps.
 
     A kind subclasses it with its ``kind`` name and ``profile``.
 
     Attributes
     ----------
-    world_from_object : (P, 3, 4) float
-        Top rows of ``M F``: the canonical solid to the instance.
-    object_from_world : (P, 3, 4) float
-        Its inverse (top rows).
-    material : (P,) intp
-        Material id of each primitive.
     open : (P,) bool
         Whether each one is open (no caps).
     """
 
-    world_from_object: NDArray
-    object_from_world: NDArray
-    material: NDArray
-    open: NDArray
+    open: NDArray = field(metadata=column(dtype=bool))
     kind: ClassVar[str] = "axial"
     profile: ClassVar[Any] = None
-
-    @property
-    def count(self) -> int:
-        """Number of primitives."""
-        return len(self.material)
+    shape_type: ClassVar[type] = AxialShapes
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Axis-aligned boxes ``(lo, hi)``, each ``(P, 3)``: see :func:`end_disc_bounds`."""
         return end_disc_bounds(self.world_from_object, self.profile.top_radius)
-
-    def astype(self, dtype: DTypeLike) -> AxialSet:
-        """The same primitives in ``dtype``."""
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        """The largest absolute coordinate of any primitive's box."""
-        return box_extent(*self.bounds())
-
-    def smallest_feature(self) -> float:
-        """The smallest semi-axis of any primitive's frame (radius or height, as placed)."""
-        linear = self.world_from_object[:, :, :3].astype(np.float64)
-        return float(np.linalg.svd(linear, compute_uv=False)[:, -1].min(initial=np.inf))
 
     def shapes(self, first_id: int) -> list:
         """Closed and open primitives as two shapes, with global ids ``first_id + i``."""
@@ -152,8 +197,7 @@ class AxialSet:
             if which.any():
                 out.append(
                     AxialShapes.of(
-                        self.profile,
-                        closed,
+                        AxialKernel(self.profile, closed),
                         ids[which],
                         self.world_from_object[which],
                         self.object_from_world[which],
@@ -163,104 +207,12 @@ class AxialSet:
         return out
 
 
-@dataclass(frozen=True)
-class AxialShapes:
-    """Canonical solids of one kind, all closed or all open, for ray queries.
-
-    The maps are stored component-major, ``(3, 4, P)``, as :class:`Ellipsoids`
-    stores them, so that gathering the maps of N rays' primitives is twelve 1-D
-    takes.
-    """
-
-    ids: NDArray
-    world_cm: NDArray  # (3, 4, P) world_from_object
-    object_cm: NDArray  # (3, 4, P) object_from_world
-    material: NDArray
-    profile: Any
-    closed: bool
-    # (3, 4, P): inverse_mismatch of each primitive's maps, worked out once here.
-    mismatch_cm: NDArray = field(init=False)
-    chunk_elements: ClassVar[int] = 1 << 14
-    exact_spheres: ClassVar[bool] = False
-    # Convex even when open: a line meets the side at most twice, and a shadow ray
-    # leaving the outside of the side outwards never comes back to it (from the
-    # inside of an open one the hit is not "outside", so it is not left out).
-    convex: ClassVar[bool] = True
-
-    def __post_init__(self) -> None:
-        mismatch = inverse_mismatch(
-            self.world_cm.transpose(2, 0, 1), self.object_cm.transpose(2, 0, 1)
-        )
-        object.__setattr__(self, "mismatch_cm", np.ascontiguousarray(mismatch.transpose(1, 2, 0)))
-
-    @classmethod
-    def of(cls, profile, closed, ids, world_from_object, object_from_world, material):
-        """From ``(P, 3, 4)`` maps."""
-        return cls(
-            ids,
-            np.ascontiguousarray(world_from_object.transpose(1, 2, 0)),
-            np.ascontiguousarray(object_from_world.transpose(1, 2, 0)),
-            material,
-            profile,
-            closed,
-        )
-
-    def _maps(self, cm: NDArray, prims) -> NDArray:
-        return cm.take(prims, axis=2).transpose(2, 0, 1)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Boxes ``(lo, hi)``, each ``(P, 3)``."""
-        return end_disc_bounds(self.world_cm.transpose(2, 0, 1), self.profile.top_radius)
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """The spheres round the boxes: ``(3, P)`` centres, ``(P,)`` radii."""
-        return box_spheres(*self.bounds())
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(P, N)`` of N rays on every primitive."""
-        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
-        return intersect(self.profile, self.closed, maps, origins, directions, t_min, t_max)
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (primitive, ray) pairs."""
-        maps = self._maps(self.object_cm, prims)
-        return intersect(self.profile, self.closed, maps, origins, directions, t_min, t_max)
-
-    def select(self, which: NDArray) -> AxialShapes:
-        """The primitives at local indices ``which`` as a set of their own."""
-        return AxialShapes(
-            self.ids[which],
-            self.world_cm.take(which, axis=2),
-            self.object_cm.take(which, axis=2),
-            self.material[which],
-            self.profile,
-            self.closed,
-        )
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        """Hit points, normals and bands of rays on the primitive each hit."""
-        return surface(
-            self.profile,
-            self.closed,
-            self._maps(self.world_cm, prims),
-            self._maps(self.object_cm, prims),
-            origins,
-            directions,
-            t,
-            self._maps(self.mismatch_cm, prims),
-        )
-
-
 # --------------------------------------------------------------------------------------
 # The scene command and the flattener
 
 
-def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
-    """Read ``(Command name (radius r) (top x y z) (bottom x y z) (material m) (open k))``.
-
-    Defaults (docs/contract.md section 9): radius 1, bottom ``(0, 0, 0)``, top
-    ``(0, 1, 0)``, closed. ``definition`` is the kind's frozen dataclass, built
-    with the fields ``name, radius, bottom, top, open, material, where``.
+def _check(noun: str, given: Given) -> dict:
+    """A positive radius, a segment of some length, not too flat or thin; ``open`` 0 or 1.
 
     Raises
     ------
@@ -268,21 +220,11 @@ def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
         A radius that is not positive, a top equal to the bottom, or a radius and
         height so unlike that the solid is flat; located at the sub-command.
     """
-    from raytracer.scene.parser import MATERIAL, Arity
-
-    point = Arity("x y z", 3, 3)
-    table = {"radius": Arity("r", 1, 1), "top": point, "bottom": point, "open": Arity("k", 1, 1)}
-    subs = reader.subcommands(node.items[2:], command, {**table, **MATERIAL})
-    noun = command.lower()
-
-    def where(*keys: str):
-        return next((subs[k].where for k in keys if k in subs), node.open)
-
-    radius = float(subs["radius"].values[0]) if "radius" in subs else 1.0
+    where = given.where
+    radius = given.values["radius"]
     if not radius > 0:
         raise SceneError(f"a {noun}'s radius must be positive, got {radius:g}", where("radius"))
-    bottom = tuple(float(v) for v in subs["bottom"].values) if "bottom" in subs else (0.0, 0.0, 0.0)
-    top = tuple(float(v) for v in subs["top"].values) if "top" in subs else (0.0, 1.0, 0.0)
+    bottom, top = given.values["bottom"], given.values["top"]
     height = math.dist(bottom, top)
     if not height > 0:
         raise SceneError(
@@ -295,58 +237,39 @@ def read_axial(reader, node, name: str, command: str, definition: type) -> Any:
             where("radius", "top", "bottom"),
         )
     is_open = False
-    if "open" in subs:
-        k = float(subs["open"].values[0])
+    if given.given("open"):
+        k = given.values["open"]
         is_open = k == 1.0
         if k not in (0.0, 1.0):
-            reader.warn(f"(open k) takes 0 or 1, got {k:g}: the {noun} stays closed", where("open"))
-    material = reader.material_ref(subs, noun, name, node)
-    return definition(
-        name=name,
-        radius=radius,
-        bottom=bottom,
-        top=top,
-        open=is_open,
-        material=material,
-        where=node.open,
-    )
+            given.warn(f"(open k) takes 0 or 1, got {k:g}: the {noun} stays closed", where("open"))
+    return {"radius": radius, "bottom": bottom, "top": top, "open": is_open}
 
 
-class AxialCollector:
-    """Instances of one axial kind in world order, as maps of the canonical solid.
+def _prepare(definition: Any) -> tuple[NDArray, dict]:
+    return frame(definition.bottom, definition.top, definition.radius), {"open": definition.open}
 
-    A kind subclasses it with ``set_type``, its :class:`AxialSet`.
+
+def axial_kind(command: str, definition: type, set_type: type, order: int) -> AffineKind:
+    """The declaration of ``(Command name (radius r) (top x y z) (bottom x y z) ...)``.
+
+    The command also takes ``(material m)`` and ``(open k)``. Defaults
+    (docs/contract.md section 9): radius 1, bottom ``(0, 0, 0)``, top ``(0, 1, 0)``,
+    closed. ``definition`` is the kind's frozen dataclass, built
+    with the fields ``name, radius, bottom, top, open, material, where``.
     """
-
-    set_type: ClassVar[type] = AxialSet
-
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.world: list[NDArray] = []
-        self.material: list[int] = []
-        self.open: list[bool] = []
-        self.frames: dict[str, NDArray] = {}  # each definition's frame, once
-
-    def add(self, definition: Any, matrix: NDArray, material: int, instance) -> None:
-        """One instance of ``definition`` placed by the ``(4, 4)`` world ``matrix``."""
-        if definition.name not in self.frames:
-            self.frames[definition.name] = frame(
-                definition.bottom, definition.top, definition.radius
-            )
-        self.world.append(matrix[:3] @ self.frames[definition.name])
-        self.material.append(material)
-        self.open.append(definition.open)
-
-    def finish(self) -> AxialSet:
-        """Every instance added so far."""
-        if not self.world:
-            empty = np.zeros((0, 3, 4))
-            return self.set_type(
-                empty, empty.copy(), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool)
-            )
-        world = np.array(self.world)
-        return self.set_type(
-            world_from_object=world,
-            object_from_world=affine_inverses(world),
-            material=np.array(self.material, dtype=np.intp),
-            open=np.array(self.open, dtype=bool),
-        )
+    return AffineKind(
+        name=set_type.kind,
+        command=command,
+        noun=f"a {command.lower()}",
+        definition=definition,
+        params={
+            "radius": Param("r", 1.0),
+            "top": Param("x y z", (0.0, 1.0, 0.0)),
+            "bottom": Param("x y z", (0.0, 0.0, 0.0)),
+            "open": Param("k", 0.0),
+        },
+        check=partial(_check, command.lower()),
+        set_type=set_type,
+        prepare=_prepare,
+        order=order,
+    )

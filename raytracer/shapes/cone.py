@@ -54,10 +54,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.core.errors import Location
-from raytracer.shapes import axial, registry
+from raytracer.shapes import axial
+from raytracer.shapes.affine import register
 from raytracer.shapes.axial_kernel import press_roots
 
-__all__ = ["CONE", "Cone", "ConeProfile", "ConeSet", "read_cone"]
+__all__ = ["CONE", "Cone", "ConeProfile", "ConeSet"]
 
 _HALF_SQRT2 = math.sqrt(0.5)
 
@@ -178,22 +179,4 @@ class ConeSet(axial.AxialSet):
     profile: ClassVar[ConeProfile] = PROFILE
 
 
-def read_cone(reader, node, name: str) -> Cone:
-    """Read one ``Cone`` command (see :func:`.axial.read_axial`)."""
-    return axial.read_axial(reader, node, name, "Cone", Cone)
-
-
-class _Collector(axial.AxialCollector):
-    set_type = ConeSet
-
-
-CONE = KIND = registry.register(
-    registry.ShapeKind(
-        name="cone",
-        command="Cone",
-        definition=Cone,
-        read=read_cone,
-        collector=_Collector,
-        noun="a cone",
-    )
-)
+CONE = KIND = register(axial.axial_kind("Cone", Cone, ConeSet, order=30))

@@ -32,10 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.core.errors import Location
-from raytracer.shapes import axial, registry
+from raytracer.shapes import axial
+from raytracer.shapes.affine import register
 from raytracer.shapes.axial_kernel import press_roots
 
-__all__ = ["CYLINDER", "Cylinder", "CylinderProfile", "CylinderSet", "read_cylinder"]
+__all__ = ["CYLINDER", "Cylinder", "CylinderProfile", "CylinderSet"]
 
 
 @dataclass(frozen=True)
@@ -123,22 +124,4 @@ class CylinderSet(axial.AxialSet):
     profile: ClassVar[CylinderProfile] = PROFILE
 
 
-def read_cylinder(reader, node, name: str) -> Cylinder:
-    """Read one ``Cylinder`` command (see :func:`.axial.read_axial`)."""
-    return axial.read_axial(reader, node, name, "Cylinder", Cylinder)
-
-
-class _Collector(axial.AxialCollector):
-    set_type = CylinderSet
-
-
-CYLINDER = KIND = registry.register(
-    registry.ShapeKind(
-        name="cylinder",
-        command="Cylinder",
-        definition=Cylinder,
-        read=read_cylinder,
-        collector=_Collector,
-        noun="a cylinder",
-    )
-)
+CYLINDER = KIND = register(axial.axial_kind("Cylinder", Cylinder, CylinderSet, order=20))

@@ -4,7 +4,7 @@
 every triangle of it in world space with the instance's matrix (vertices are
 transformed once and indexed by face, so triangles that share a corner share its
 bits, which watertight intersection relies on). For rays the triangles are one
-:class:`~raytracer.shapes.triangles.TriangleShapes`.
+:class:`TriangleShapes` (the kernel: :mod:`raytracer.shapes.triangles`).
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ from numpy.typing import DTypeLike, NDArray
 
 from raytracer.core.errors import SceneError, SceneWarning
 from raytracer.scene import model
-from raytracer.shapes import registry
-from raytracer.shapes.base import cast_floats
+from raytracer.scene.syntax import MATERIAL
+from raytracer.shapes import registry, triangles
+from raytracer.shapes.base import Surface, box_spheres, cast_floats
 
-__all__ = ["TriangleSet"]
+__all__ = ["TriangleSet", "TriangleShapes"]
 
 
 @dataclass(frozen=True)
@@ -94,20 +95,133 @@ class TriangleSet:
         >>> t.texcoords(np.zeros(1, np.intp), np.array([[0.25], [0.5], [0.0]])).ravel().tolist()
         [0.25, 0.5]
         """
-        from raytracer.shapes.triangles import point_barycentrics
-
         if self.uv is None:
             return np.full((2, len(prims)), np.nan)
         v = self.vertices[prims]  # (N, 3 corners, 3)
-        b = point_barycentrics(v[:, 0].T, v[:, 1].T, v[:, 2].T, points)
+        b = triangles.point_barycentrics(v[:, 0].T, v[:, 1].T, v[:, 2].T, points)
         uv = self.uv[prims]  # (N, 3 corners, 2)
         return (b[0] * uv[:, 0].T) + (b[1] * uv[:, 1].T) + (b[2] * uv[:, 2].T)
 
     def shapes(self, first_id: int) -> list:
-        """One :class:`~raytracer.shapes.triangles.TriangleShapes`."""
-        from raytracer.shapes.triangles import TriangleShapes
-
+        """One :class:`TriangleShapes`."""
         return [TriangleShapes.from_world(self, first_id=first_id)]
+
+
+# --------------------------------------------------------------------------------------
+# The form rays use
+
+
+@dataclass(frozen=True)
+class TriangleShapes:
+    """World-space triangles as a :class:`~raytracer.shapes.base.Shape`.
+
+    Attributes
+    ----------
+    ids : (T,) intp
+        Global primitive ids.
+    material : (T,) intp
+        Material id of each triangle.
+    vertices : (3, 3, T) float
+        ``vertices[k]`` is corner k of every triangle, component-major
+        ``(3, T)``; C-contiguous, so a (component, triangle) gather is one flat
+        ``take``.
+    degenerate : (T,) bool
+        Triangles that are never hit (:func:`~raytracer.shapes.triangles.degenerate`).
+    normals : (3, 3, T) float or None
+        Corner normals in the same layout, for smooth shading; None for flat.
+    """
+
+    ids: NDArray
+    material: NDArray
+    vertices: NDArray
+    degenerate: NDArray
+    normals: NDArray | None = None
+    # Smaller chunks than the round spheres': the watertight test's sheared
+    # coordinates and edge functions keep more temporaries alive per element.
+    chunk_elements: ClassVar[int] = 1 << 14
+    exact_spheres: ClassVar[bool] = False
+    convex: ClassVar[bool] = True
+
+    @classmethod
+    def from_world(cls, mesh: TriangleSet, first_id: int) -> TriangleShapes:
+        """The shape of a world's :class:`TriangleSet`.
+
+        Parameters
+        ----------
+        mesh : TriangleSet
+            Corners ``(T, 3, 3)`` (triangle, corner, component), materials and
+            optional corner normals.
+        first_id : int
+            Global id of the first triangle.
+        """
+        vertices = np.ascontiguousarray(mesh.vertices.transpose(1, 2, 0))
+        normals = mesh.vertex_normals
+        if normals is not None:
+            normals = np.ascontiguousarray(normals.transpose(1, 2, 0))
+        return cls(
+            ids=first_id + np.arange(mesh.count, dtype=np.intp),
+            material=np.asarray(mesh.material),
+            vertices=vertices,
+            degenerate=triangles.degenerate(*vertices),
+            normals=normals,
+        )
+
+    @property
+    def smooth(self) -> bool:
+        """Whether the triangles shade with interpolated corner normals."""
+        return self.normals is not None
+
+    @property
+    def v0(self) -> NDArray:
+        """Corner 0 of every triangle, ``(3, T)``."""
+        return self.vertices[0]
+
+    @property
+    def v1(self) -> NDArray:
+        """Corner 1 of every triangle, ``(3, T)``."""
+        return self.vertices[1]
+
+    @property
+    def v2(self) -> NDArray:
+        """Corner 2 of every triangle, ``(3, T)``."""
+        return self.vertices[2]
+
+    def bounds(self) -> tuple[NDArray, NDArray]:
+        """Boxes ``(lo, hi)``, each ``(T, 3)``: exact, as corners are exact floats."""
+        return self.vertices.min(axis=0).T, self.vertices.max(axis=0).T
+
+    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
+        """The spheres round the triangles' boxes."""
+        return box_spheres(*self.bounds())
+
+    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(T, N)`` of N rays on every triangle."""
+        return triangles.intersect_all(
+            self.vertices, self.degenerate, origins, directions, t_min, t_max
+        )
+
+    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
+        """Hit distances ``(M,)`` of M (triangle, ray) pairs."""
+        return triangles.intersect_pairs(
+            self.vertices, self.degenerate, prims, origins, directions, t_min, t_max
+        )
+
+    def select(self, which: NDArray) -> TriangleShapes:
+        """The triangles at local indices ``which`` as a kind of their own."""
+        normals = None if self.normals is None else np.ascontiguousarray(self.normals[:, :, which])
+        return TriangleShapes(
+            ids=self.ids[which],
+            material=self.material[which],
+            vertices=np.ascontiguousarray(self.vertices[:, :, which]),
+            degenerate=self.degenerate[which],
+            normals=normals,
+        )
+
+    def surface(self, prims, origins, directions, t) -> Surface:
+        """Hit points, normals and bands of rays on the triangle each hit."""
+        v = self.vertices[:, :, prims]
+        normals = None if self.normals is None else self.normals[:, :, prims]
+        return triangles.surface(v[0], v[1], v[2], origins, directions, t, normals)
 
 
 # --------------------------------------------------------------------------------------
@@ -116,8 +230,6 @@ class TriangleSet:
 
 def read_include(reader, node, name: str) -> model.Mesh:
     """Read ``(Include name "mesh.obj" (material m))``; the path is resolved here."""
-    from raytracer.scene.parser import MATERIAL
-
     if len(node.items) < 3:
         raise SceneError(
             'expected a file name in double quotes after the name, e.g. "mesh.obj"',
@@ -243,5 +355,6 @@ KIND = registry.register(
         read=read_include,
         collector=_Collector,
         noun="a mesh",
+        order=10,
     )
 )

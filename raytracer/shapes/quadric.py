@@ -36,18 +36,27 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
 from raytracer.core.errors import Location, SceneError
-from raytracer.shapes import quadric_kernel, registry
-from raytracer.shapes.base import Shape, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes import quadric_kernel
+from raytracer.shapes.affine import (
+    AffineKernel,
+    AffineKind,
+    AffineSet,
+    AffineShapes,
+    Given,
+    Param,
+    column,
+    register,
+)
 
-__all__ = ["Quadric", "QuadricSet", "Quadrics", "is_convex", "range_in_box", "read_quadric"]
+__all__ = ["QUADRIC", "Quadric", "QuadricSet", "Quadrics", "is_convex", "range_in_box"]
 
 UNIT_SPHERE = (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 DEFAULT_BOUNDS = (-1.0, -1.0, -1.0, 1.0, 1.0, 1.0)
@@ -64,50 +73,29 @@ class Quadric:
     where: Location
 
 
-def read_quadric(reader, node, name: str) -> Quadric:
-    """Read ``(Quadric name (coeffs A ... J) (material m) (bounds x0 y0 z0 x1 y1 z1))``.
-
-    Raises
-    ------
-    SceneError
-        Every coefficient zero, a box with ``x0 >= x1`` (or y, z), or no material.
-    """
-    from raytracer.scene.parser import MATERIAL, Arity
-
-    table = {
-        "coeffs": Arity("A B C D E F G H I J", 10, 10),
-        "bounds": Arity("x0 y0 z0 x1 y1 z1", 6, 6),
-        **MATERIAL,
-    }
-    subs = reader.subcommands(node.items[2:], "Quadric", table)
-    coeffs, bounds = UNIT_SPHERE, DEFAULT_BOUNDS
-    if "coeffs" in subs:
-        coeffs = tuple(float(v) for v in subs["coeffs"].values)
-        if not any(coeffs):
+def _check(given: Given) -> dict:
+    """Not every coefficient zero, ``x0 < x1`` (and y, z); a warning for an empty box."""
+    coeffs, bounds = given.values["coeffs"], given.values["bounds"]
+    if not any(coeffs):
+        raise SceneError(
+            "a quadric's coefficients must not all be zero (every point would be on it)",
+            given.where("coeffs"),
+        )
+    for axis in range(3):
+        if not bounds[axis] < bounds[axis + 3]:
             raise SceneError(
-                "a quadric's coefficients must not all be zero (every point would be on it)",
-                subs["coeffs"].where,
+                f"a quadric's bounds need {'xyz'[axis]}0 < {'xyz'[axis]}1,"
+                f" got {bounds[axis]:g} and {bounds[axis + 3]:g}",
+                given.value_where("bounds", axis + 3),
             )
-    if "bounds" in subs:
-        sub = subs["bounds"]
-        bounds = tuple(float(v) for v in sub.values)
-        for axis in range(3):
-            if not bounds[axis] < bounds[axis + 3]:
-                token = sub.tokens[axis + 3]
-                raise SceneError(
-                    f"a quadric's bounds need {'xyz'[axis]}0 < {'xyz'[axis]}1,"
-                    f" got {bounds[axis]:g} and {bounds[axis + 3]:g}",
-                    getattr(token, "where", sub.where),
-                )
-    material = reader.material_ref(subs, "quadric", name, node)
     low, high = range_in_box(coeffs, bounds[:3], bounds[3:])
     if low > 0 or high < 0:
-        reader.warn(
-            f"quadric {name!r} has no point in its bounds (its left side is"
+        given.warn(
+            f"quadric {given.name!r} has no point in its bounds (its left side is"
             f" {'positive' if low > 0 else 'negative'} all over the box): it is not drawn",
-            node.open,
+            given.command,
         )
-    return Quadric(name=name, coeffs=coeffs, bounds=bounds, material=material, where=node.open)
+    return {"coeffs": coeffs, "bounds": bounds}
 
 
 def _symmetric(coeffs) -> tuple[NDArray, NDArray, float]:
@@ -203,63 +191,6 @@ def normalized(coeffs) -> NDArray:
 # The world's arrays
 
 
-@dataclass(frozen=True)
-class QuadricSet:
-    """Every quadric instance of a world.
-
-    Attributes
-    ----------
-    world_from_object, object_from_world : (P, 3, 4) float
-        Top rows of each instance's matrix and of its inverse.
-    coeffs : (P, 10) float
-        ``A .. J``, scaled by a power of two (:func:`normalized`).
-    box : (P, 6) float
-        ``x0 y0 z0 x1 y1 z1``.
-    convex : (P,) bool
-        :func:`is_convex`.
-    material : (P,) intp
-        Material id of each quadric.
-    """
-
-    world_from_object: NDArray
-    object_from_world: NDArray
-    coeffs: NDArray
-    box: NDArray
-    convex: NDArray
-    material: NDArray
-    kind: ClassVar[str] = "quadric"
-
-    @property
-    def count(self) -> int:
-        """Number of quadrics."""
-        return len(self.material)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Boxes ``(lo, hi)``, each ``(P, 3)``: the clipping boxes' images."""
-        return box_bounds(self.world_from_object, self.box)
-
-    def astype(self, dtype: DTypeLike) -> QuadricSet:
-        """The same quadrics in ``dtype``."""
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        """The largest absolute coordinate of any quadric's box."""
-        return box_extent(*self.bounds())
-
-    def smallest_feature(self) -> float:
-        """Half the shortest side of any clipping box, at its shortest world scale."""
-        linear = self.world_from_object[:, :, :3].astype(np.float64)
-        if not len(linear):
-            return float("inf")
-        shortest = np.linalg.svd(linear, compute_uv=False)[:, -1]
-        side = (self.box[:, 3:] - self.box[:, :3]).astype(np.float64).min(axis=1)
-        return float((shortest * side / 2).min())
-
-    def shapes(self, first_id: int) -> list[Shape]:
-        """One :class:`Quadrics` with global ids ``first_id + i``."""
-        return [Quadrics.of(first_id + np.arange(self.count), self)]
-
-
 def box_bounds(world_from_object: NDArray, box: NDArray) -> tuple[NDArray, NDArray]:
     """World boxes ``(lo, hi)``, each ``(P, 3)``, round boxes ``(P, 6)`` under ``(P, 3, 4)`` maps.
 
@@ -278,178 +209,130 @@ def box_bounds(world_from_object: NDArray, box: NDArray) -> tuple[NDArray, NDArr
     return centre - extent, centre + extent
 
 
-@dataclass(frozen=True)
-class Quadrics:
-    """Quadrics in the form ray queries use; see :mod:`raytracer.shapes.quadric_kernel`.
+class QuadricKernel(AffineKernel):
+    """Quadrics clipped to boxes, in object space; see :mod:`raytracer.shapes.quadric_kernel`.
 
-    Maps are component-major ``(3, 4, P)`` (as :class:`~raytracer.shapes.sphere_set.Ellipsoids`
-    keeps them), coefficients ``(K, P)``: a gather for N rays is a few 1-D takes.
+    Its columns: ``s (6, P)`` (A, B, C, D/2, E/2, F/2), ``g (3, P)`` (G/2, H/2, I/2),
+    ``j (P,)``, and the box's corners ``lo``, ``hi (3, P)``.
     """
 
-    ids: NDArray
-    world_cm: NDArray  # (3, 4, P) world_from_object
-    object_cm: NDArray  # (3, 4, P) object_from_world
-    s: NDArray  # (6, P): A, B, C, D/2, E/2, F/2
-    g: NDArray  # (3, P): G/2, H/2, I/2
-    j: NDArray  # (P,)
-    lo: NDArray  # (3, P)
-    hi: NDArray  # (3, P)
-    convex: NDArray  # (P,) bool
-    material: NDArray
     # The slab test, two sets of coefficients and two roots' box tests keep many
     # temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 13
-    exact_spheres: ClassVar[bool] = False
 
-    @classmethod
-    def of(cls, ids: NDArray, quadrics: QuadricSet) -> Quadrics:
-        """The shape of a world's :class:`QuadricSet`."""
-        c = quadrics.coeffs.T
-        half = c[3:6] / 2
-        return cls(
-            ids=ids,
-            world_cm=np.ascontiguousarray(quadrics.world_from_object.transpose(1, 2, 0)),
-            object_cm=np.ascontiguousarray(quadrics.object_from_world.transpose(1, 2, 0)),
-            s=np.ascontiguousarray(np.concatenate([c[:3], half])),
-            g=np.ascontiguousarray(c[6:9] / 2),
-            j=np.ascontiguousarray(c[9]),
-            lo=np.ascontiguousarray(quadrics.box[:, :3].T),
-            hi=np.ascontiguousarray(quadrics.box[:, 3:].T),
-            convex=quadrics.convex,
-            material=quadrics.material,
-        )
-
-    @staticmethod
-    def _maps(cm: NDArray, prims) -> NDArray:
-        return cm.take(prims, axis=2).transpose(2, 0, 1)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Boxes ``(lo, hi)``, each ``(P, 3)``."""
-        return box_bounds(self.world_cm.transpose(2, 0, 1), np.concatenate([self.lo, self.hi]).T)
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """The spheres round the quadrics' boxes."""
-        return box_spheres(*self.bounds())
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(P, N)`` of N rays on every quadric."""
-        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
-        col = (slice(None), slice(None), None)
+    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+        """Hit distances (:func:`.quadric_kernel.intersect`)."""
         return quadric_kernel.intersect(
-            maps,
-            self.s[col],
-            self.g[col],
-            self.j[:, None],
-            self.lo[col],
-            self.hi[col],
+            object_from_world,
+            columns["s"],
+            columns["g"],
+            columns["j"],
+            columns["lo"],
+            columns["hi"],
             origins,
             directions,
             t_min,
             t_max,
         )
 
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (quadric, ray) pairs."""
-        return quadric_kernel.intersect(
-            self._maps(self.object_cm, prims),
-            self.s.take(prims, axis=1),
-            self.g.take(prims, axis=1),
-            self.j.take(prims),
-            self.lo.take(prims, axis=1),
-            self.hi.take(prims, axis=1),
-            origins,
-            directions,
-            t_min,
-            t_max,
-        )
-
-    def select(self, which: NDArray) -> Quadrics:
-        """The quadrics at local indices ``which`` as a set of their own."""
-        return Quadrics(
-            self.ids[which],
-            self.world_cm.take(which, axis=2),
-            self.object_cm.take(which, axis=2),
-            self.s.take(which, axis=1),
-            self.g.take(which, axis=1),
-            self.j[which],
-            self.lo.take(which, axis=1),
-            self.hi.take(which, axis=1),
-            self.convex[which],
-            self.material[which],
-        )
-
-    def surface(self, prims, origins, directions, t):
-        """Hit points, normals and bands of rays on the quadric each hit."""
+    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+        """Hit points, normals and bands (:func:`.quadric_kernel.surface`)."""
         return quadric_kernel.surface(
-            self._maps(self.world_cm, prims),
-            self._maps(self.object_cm, prims),
-            self.s.take(prims, axis=1),
-            self.g.take(prims, axis=1),
-            self.j.take(prims),
+            world_from_object,
+            object_from_world,
+            columns["s"],
+            columns["g"],
+            columns["j"],
             origins,
             directions,
             t,
         )
+
+    def bounds(self, world_from_object, columns):
+        """The clipping boxes' images (:func:`box_bounds`)."""
+        return box_bounds(world_from_object, np.concatenate([columns["lo"], columns["hi"]]).T)
+
+
+class Quadrics(AffineShapes):
+    """Quadrics in the form ray queries use (:class:`QuadricKernel`)."""
+
+
+@dataclass(frozen=True)
+class QuadricSet(AffineSet):
+    """Every quadric instance of a world.
+
+    Attributes
+    ----------
+    coeffs : (P, 10) float
+        ``A .. J``, scaled by a power of two (:func:`normalized`).
+    box : (P, 6) float
+        ``x0 y0 z0 x1 y1 z1``.
+    convex : (P,) bool
+        :func:`is_convex`.
+    """
+
+    coeffs: NDArray = field(metadata=column(10))
+    box: NDArray = field(metadata=column(6))
+    convex: NDArray = field(metadata=column(dtype=bool))
+    kind: ClassVar[str] = "quadric"
+    kernel: ClassVar[AffineKernel] = QuadricKernel()
+    shape_type: ClassVar[type] = Quadrics
+
+    def columns(self) -> dict[str, NDArray]:
+        """The kernel's columns (:class:`QuadricKernel`), from the coefficients and boxes."""
+        c = self.coeffs.T
+        half = c[3:6] / 2
+        return {
+            "s": np.ascontiguousarray(np.concatenate([c[:3], half])),
+            "g": np.ascontiguousarray(c[6:9] / 2),
+            "j": np.ascontiguousarray(c[9]),
+            "lo": np.ascontiguousarray(self.box[:, :3].T),
+            "hi": np.ascontiguousarray(self.box[:, 3:].T),
+        }
+
+    def convexity(self) -> NDArray:
+        """:func:`is_convex` of each quadric."""
+        return self.convex
+
+    def bounds(self) -> tuple[NDArray, NDArray]:
+        """Boxes ``(lo, hi)``, each ``(P, 3)``: the clipping boxes' images."""
+        return box_bounds(self.world_from_object, self.box)
+
+    def smallest_feature(self) -> float:
+        """Half the shortest side of any clipping box, at its shortest world scale."""
+        linear = self.world_from_object[:, :, :3].astype(np.float64)
+        if not len(linear):
+            return float("inf")
+        shortest = np.linalg.svd(linear, compute_uv=False)[:, -1]
+        side = (self.box[:, 3:] - self.box[:, :3]).astype(np.float64).min(axis=1)
+        return float((shortest * side / 2).min())
 
 
 # --------------------------------------------------------------------------------------
 # The flattener
 
 
-class _Collector:
-    """Quadric instances in world order: maps, scaled coefficients, boxes."""
-
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.world: list[NDArray] = []
-        self.coeffs: list[NDArray] = []
-        self.box: list[tuple[float, ...]] = []
-        self.convex: list[bool] = []
-        self.material: list[int] = []
-        # Per definition (by name): its scaled coefficients and convexity, worked out once.
-        self._known: dict[str, tuple[NDArray, bool]] = {}
-
-    def add(self, definition: Quadric, matrix: NDArray, material: int, instance) -> None:
-        if definition.name not in self._known:
-            self._known[definition.name] = (
-                normalized(definition.coeffs),
-                is_convex(definition.coeffs),
-            )
-        coeffs, convex = self._known[definition.name]
-        self.world.append(np.array(matrix[:3], dtype=np.float64))
-        self.coeffs.append(coeffs)
-        self.box.append(definition.bounds)
-        self.convex.append(convex)
-        self.material.append(material)
-
-    def finish(self) -> QuadricSet:
-        if not self.world:
-            empty = np.zeros((0, 3, 4))
-            return QuadricSet(
-                empty,
-                empty.copy(),
-                np.zeros((0, 10)),
-                np.zeros((0, 6)),
-                np.zeros(0, dtype=bool),
-                np.zeros(0, dtype=np.intp),
-            )
-        world = np.array(self.world)
-        return QuadricSet(
-            world_from_object=world,
-            object_from_world=affine_inverses(world),
-            coeffs=np.array(self.coeffs),
-            box=np.array(self.box, dtype=np.float64),
-            convex=np.array(self.convex, dtype=bool),
-            material=np.array(self.material, dtype=np.intp),
-        )
+def _prepare(definition: Quadric) -> tuple[None, dict]:
+    row = {
+        "coeffs": normalized(definition.coeffs),
+        "box": definition.bounds,
+        "convex": is_convex(definition.coeffs),
+    }
+    return None, row
 
 
-KIND = registry.register(
-    registry.ShapeKind(
-        name="quadric",
-        command="Quadric",
-        definition=Quadric,
-        read=read_quadric,
-        collector=_Collector,
-        noun="a quadric",
-    )
+QUADRIC = AffineKind(
+    name="quadric",
+    command="Quadric",
+    noun="a quadric",
+    definition=Quadric,
+    params={
+        "coeffs": Param("A B C D E F G H I J", UNIT_SPHERE),
+        "bounds": Param("x0 y0 z0 x1 y1 z1", DEFAULT_BOUNDS),
+    },
+    check=_check,
+    set_type=QuadricSet,
+    prepare=_prepare,
+    order=50,
 )
+KIND = register(QUADRIC)

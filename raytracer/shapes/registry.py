@@ -6,21 +6,32 @@ A kind is registered once, with :func:`register`, as a :class:`ShapeKind`:
   scene-model definition (see :class:`raytracer.scene.parser.CommandReader`);
 * a ``collector``: during flattening it receives every instance of the kind's
   definitions with its world matrix, and at the end returns the kind's
-  :class:`~raytracer.shapes.base.ShapeSet`.
+  :class:`~raytracer.shapes.base.ShapeSet`;
+* its ``order``: the world is the tuple of the non-empty sets in ascending
+  order (kinds of equal order in the order they were registered), and global
+  primitive ids are offsets into that tuple. The built-in kinds take 0
+  (spheres), 10 (triangle meshes) and 20 to 70 (the kinds of docs/contract.md
+  section 9); a kind registered from outside the package takes
+  :data:`PLUGIN_ORDER` unless it says otherwise.
 
-The world is then the tuple of the non-empty sets, in the order of
-:data:`BUILT_IN` (spheres, triangle meshes, then the kinds of docs/contract.md
-section 9, which register themselves when their module is first imported, see
-:data:`LAZY`), then kinds registered from outside the package; global primitive
-ids are offsets into that tuple. Nothing else in the
-renderer needs to know a kind exists: a plugin kind defined outside
-``raytracer/`` renders, casts shadows and is accelerated like the built-in ones
-(``tests/test_plugin_shape.py`` shows one).
+No list here names the kinds. Spheres and meshes, whose definitions the scene
+model holds, register when :mod:`raytracer.shapes` is imported; every other
+built-in kind is found the first time a scene uses its command, by a naming
+rule: the command ``Torus`` is looked for in the module
+``raytracer.shapes.torus`` (the command in lower case), which registers it on
+import (:func:`for_command`). So a render imports only the kinds its scene
+uses, and a new built-in kind is one module named after its command. Nothing
+else in the renderer needs to know a kind exists: a plugin kind defined
+outside ``raytracer/`` renders, casts shadows and is accelerated like the
+built-in ones (``tests/test_plugin_shape.py`` shows one).
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import pkgutil
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -33,19 +44,10 @@ if TYPE_CHECKING:
 
 # Commands of the scene format that are not primitive kinds.
 RESERVED_COMMANDS = frozenset({"Material", "Light", "Camera", "G", "Render"})
-# The built-in kinds, in the order they number their primitives (whatever order
-# their modules happen to be imported in); other kinds follow in the order they
-# were registered.
-BUILT_IN = (
-    "sphere",
-    "triangle",
-    "cylinder",
-    "cone",
-    "lens",
-    "quadric",
-    "torus",
-    "superquadric",
-)
+# The order of kinds registered without one (plugins): after every built-in kind.
+PLUGIN_ORDER = 100
+# Where the naming rule looks for a command's kind: ``<PACKAGE>.<command lower>``.
+PACKAGE = "raytracer.shapes"
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,8 @@ class ShapeKind:
         ``collector(options: FlattenOptions) -> Collector``.
     noun : str
         How messages name one (``"a sphere"``).
+    order : int
+        Where its primitives come in the world's ids (lower first; see the module notes).
     """
 
     name: str
@@ -105,20 +109,10 @@ class ShapeKind:
     read: Callable[..., Any]
     collector: Callable[[FlattenOptions], Collector]
     noun: str
+    order: int = PLUGIN_ORDER
 
 
 _KINDS: dict[str, ShapeKind] = {}
-
-# The kinds of docs/contract.md section 9, each imported the first time a scene uses
-# its command: a render that uses none of them does not pay for importing them.
-LAZY = {
-    "Cylinder": "raytracer.shapes.cylinder",
-    "Cone": "raytracer.shapes.cone",
-    "Lens": "raytracer.shapes.lens",
-    "Quadric": "raytracer.shapes.quadric",
-    "Torus": "raytracer.shapes.torus",
-    "Superquadric": "raytracer.shapes.superquadric",
-}
 
 
 def register(kind: ShapeKind) -> ShapeKind:
@@ -144,30 +138,41 @@ def unregister(name: str) -> None:
 
 
 def kinds() -> tuple[ShapeKind, ...]:
-    """Every registered kind, in registration order (the built-in ones first)."""
-    import raytracer.shapes  # noqa: F401  (registers the built-in kinds)
-
-    built_in = [_KINDS[name] for name in BUILT_IN if name in _KINDS]
-    return (*built_in, *(k for k in _KINDS.values() if k.name not in BUILT_IN))
+    """Every registered kind, by ``order`` (then in registration order)."""
+    importlib.import_module(PACKAGE)  # registers the kinds the scene model defines
+    return tuple(sorted(_KINDS.values(), key=lambda k: k.order))
 
 
 def for_command(command: str) -> ShapeKind | None:
-    """The kind a scene command defines (importing its module if need be), or None."""
-    if command in LAZY:
-        importlib.import_module(LAZY[command])
+    """The kind a scene command defines, or None.
+
+    A command no registered kind defines is looked for by the naming rule (the
+    module notes): if ``raytracer.shapes.<command lower>`` exists, it is imported
+    (registering its kind) and asked again.
+    """
+    kind = next((k for k in kinds() if k.command == command), None)
+    if kind is not None or not command.isidentifier():
+        return kind
+    module = f"{PACKAGE}.{command.lower()}"
+    if module in sys.modules or importlib.util.find_spec(module) is None:
+        return None
+    importlib.import_module(module)
     return next((k for k in kinds() if k.command == command), None)
 
 
 def commands() -> tuple[str, ...]:
-    """Every kind's scene command, registered or to be imported on first use."""
-    known = tuple(k.command for k in kinds())
-    return (*known, *(c for c in LAZY if c not in known))
+    """Every kind's scene command, importing every built-in kind to list them all."""
+    return tuple(k.command for k in load_all())
 
 
 def load_all() -> tuple[ShapeKind, ...]:
-    """Import every built-in kind now (a benchmark or a listing wants them all); the kinds."""
-    for module in LAZY.values():
-        importlib.import_module(module)
+    """Import every module of the package now, and return every kind.
+
+    For an error message, a benchmark or a listing that wants every kind.
+    """
+    package = importlib.import_module(PACKAGE)
+    for module in pkgutil.iter_modules(package.__path__):
+        importlib.import_module(f"{PACKAGE}.{module.name}")
     return kinds()
 
 

@@ -20,18 +20,61 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
 from raytracer.core.errors import SceneError
 from raytracer.scene import model, transforms
-from raytracer.shapes import ellipsoids, registry, spheres
-from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes import ellipsoids, spheres
+from raytracer.shapes.affine import (
+    AffineKernel,
+    AffineKind,
+    AffineSet,
+    AffineShapes,
+    Param,
+    register,
+)
+from raytracer.shapes.base import Surface
 
 __all__ = ["Ellipsoids", "RoundSpheres", "SphereSet", "round_spheres"]
 
 
+class EllipsoidKernel(AffineKernel):
+    """The unit sphere in object space; see :mod:`raytracer.shapes.ellipsoids`."""
+
+    # Smaller chunks than the round spheres': the object-space ray's six rows and
+    # the quadric's terms keep more temporaries alive per element.
+    chunk_elements: ClassVar[int] = 1 << 14
+
+    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+        """Hit distances of rays on ellipsoids (:func:`.ellipsoids.intersect`)."""
+        return ellipsoids.intersect(object_from_world, origins, directions, t_min, t_max)
+
+    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+        """Hit points, normals and bands (:func:`.ellipsoids.surface`)."""
+        return ellipsoids.surface(world_from_object, object_from_world, origins, directions, t)
+
+    def bounds(self, world_from_object, columns):
+        """Tight boxes ``(lo, hi)``, each ``(P, 3)``.
+
+        Notes
+        -----
+        The image of the unit sphere under ``x -> L x + c`` has half extent
+        ``|row_i(L)|`` along axis i: the support function of an ellipsoid.
+        """
+        centre = world_from_object[:, :, 3]
+        half = np.sqrt(np.sum(world_from_object[:, :, :3] ** 2, axis=2))
+        return centre - half, centre + half
+
+
+class Ellipsoids(AffineShapes):
+    """Unit spheres under general affine maps, for rays (:class:`EllipsoidKernel`)."""
+
+
+ELLIPSOID = EllipsoidKernel()
+
+
 @dataclass(frozen=True)
-class SphereSet:
+class SphereSet(AffineSet):
     """Every sphere instance of a world, as a unit sphere under an affine map.
 
     Attributes
@@ -44,40 +87,8 @@ class SphereSet:
         Material id of each sphere.
     """
 
-    world_from_object: NDArray
-    object_from_world: NDArray
-    material: NDArray
     kind: ClassVar[str] = "sphere"
-
-    @property
-    def count(self) -> int:
-        """Number of spheres."""
-        return len(self.material)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight axis-aligned boxes, ``(lo, hi)``, each ``(S, 3)``.
-
-        Notes
-        -----
-        The image of the unit sphere under ``x -> L x + c`` has half extent
-        ``|row_i(L)|`` along axis i: the support function of an ellipsoid.
-        """
-        centre = self.world_from_object[:, :, 3]
-        half = np.sqrt(np.sum(self.world_from_object[:, :, :3] ** 2, axis=2))
-        return centre - half, centre + half
-
-    def astype(self, dtype: DTypeLike) -> SphereSet:
-        """The same spheres in ``dtype``."""
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        """The largest absolute coordinate of any sphere's box."""
-        return box_extent(*self.bounds())
-
-    def smallest_feature(self) -> float:
-        """The smallest semi-axis of any sphere."""
-        linear = self.world_from_object[:, :, :3].astype(np.float64)
-        return float(np.linalg.svd(linear, compute_uv=False)[:, -1].min(initial=np.inf))
+    kernel: ClassVar[AffineKernel] = ELLIPSOID
 
     def texcoords(self, prims: NDArray, points: NDArray) -> NDArray:
         """Longitude and latitude of points on spheres, in object space, ``(2, N)``.
@@ -133,7 +144,11 @@ class SphereSet:
             e = ~is_round
             out.append(
                 Ellipsoids.of(
-                    ids[e], self.world_from_object[e], self.object_from_world[e], self.material[e]
+                    ELLIPSOID,
+                    ids[e],
+                    self.world_from_object[e],
+                    self.object_from_world[e],
+                    self.material[e],
                 )
             )
         return out
@@ -198,78 +213,6 @@ class RoundSpheres:
         )
 
 
-@dataclass(frozen=True)
-class Ellipsoids:
-    """Unit spheres under general affine maps; see :mod:`raytracer.shapes.ellipsoids`.
-
-    The maps are stored component-major, ``(3, 4, P)``, so that gathering those of
-    N rays' primitives is twelve 1-D takes, and are handed to the kernels as
-    ``(N, 3, 4)`` views whose ``[..., i, j]`` are contiguous.
-    """
-
-    ids: NDArray
-    world_cm: NDArray  # (3, 4, P) world_from_object
-    object_cm: NDArray  # (3, 4, P) object_from_world
-    material: NDArray
-    # Smaller chunks than the round spheres': the object-space ray's six rows and
-    # the quadric's terms keep more temporaries alive per element.
-    chunk_elements: ClassVar[int] = 1 << 14
-    exact_spheres: ClassVar[bool] = False
-    convex: ClassVar[bool] = True
-
-    @classmethod
-    def of(cls, ids, world_from_object, object_from_world, material) -> Ellipsoids:
-        """From ``(P, 3, 4)`` maps."""
-        return cls(
-            ids,
-            np.ascontiguousarray(world_from_object.transpose(1, 2, 0)),
-            np.ascontiguousarray(object_from_world.transpose(1, 2, 0)),
-            material,
-        )
-
-    def _maps(self, cm: NDArray, prims) -> NDArray:
-        return cm.take(prims, axis=2).transpose(2, 0, 1)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight boxes ``(lo, hi)``: the half extent along axis i is ``|row_i(L)|``."""
-        centre = self.world_cm[:, 3].T
-        half = np.sqrt(np.sum(self.world_cm[:, :3] ** 2, axis=1)).T
-        return centre - half, centre + half
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """The spheres round the ellipsoids' boxes."""
-        return box_spheres(*self.bounds())
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(P, N)`` of N rays on every ellipsoid."""
-        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
-        return ellipsoids.intersect(maps, origins, directions, t_min, t_max)
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (ellipsoid, ray) pairs."""
-        maps = self._maps(self.object_cm, prims)
-        return ellipsoids.intersect(maps, origins, directions, t_min, t_max)
-
-    def select(self, which: NDArray) -> Ellipsoids:
-        """The ellipsoids at local indices ``which`` as a set of their own."""
-        return Ellipsoids(
-            self.ids[which],
-            self.world_cm.take(which, axis=2),
-            self.object_cm.take(which, axis=2),
-            self.material[which],
-        )
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        """Hit points, normals and bands of rays on the ellipsoid each hit."""
-        return ellipsoids.surface(
-            self._maps(self.world_cm, prims),
-            self._maps(self.object_cm, prims),
-            origins,
-            directions,
-            t,
-        )
-
-
 def round_spheres(linear: NDArray) -> tuple[NDArray, NDArray]:
     """Which ``(S, 3, 3)`` linear maps are a rotation times a uniform scale, and the scale.
 
@@ -293,51 +236,27 @@ def round_spheres(linear: NDArray) -> tuple[NDArray, NDArray]:
 # The scene command and the flattener
 
 
-def read_sphere(reader, node, name: str) -> model.Sphere:
-    """Read ``(Sphere name (radius r) (material m))``; the radius defaults to 1."""
-    from raytracer.scene.parser import MATERIAL, Arity
-
-    subs = reader.subcommands(node.items[2:], "Sphere", {"radius": Arity("r", 1, 1), **MATERIAL})
-    radius = 1.0
-    if "radius" in subs:
-        radius = float(subs["radius"].values[0])
-        if radius == 0.0:
-            raise SceneError("radius must not be zero", subs["radius"].where)
-    material = reader.material_ref(subs, "sphere", name, node)
+def _check(given) -> dict:
+    radius = given.values["radius"]
+    if radius == 0.0:
+        raise SceneError("radius must not be zero", given.where("radius"))
     # A negative radius describes the same set of points.
-    return model.Sphere(name=name, radius=abs(radius), material=material, where=node.open)
+    return {"radius": abs(radius)}
 
 
-class _Collector:
-    """Sphere instances in world order, as ``(3, 4)`` maps of the unit sphere."""
-
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.world: list[NDArray] = []
-        self.material: list[int] = []
-
-    def add(self, definition: model.Sphere, matrix: NDArray, material: int, instance) -> None:
-        self.world.append(matrix[:3] @ transforms.scale(*[definition.radius] * 3))
-        self.material.append(material)
-
-    def finish(self) -> SphereSet:
-        if not self.world:
-            empty = np.zeros((0, 3, 4))
-            return SphereSet(empty, empty.copy(), np.zeros(0, dtype=np.intp))
-        world = np.array(self.world)
-        return SphereSet(
-            world_from_object=world,
-            object_from_world=affine_inverses(world),
-            material=np.array(self.material, dtype=np.intp),
-        )
+def _prepare(definition: model.Sphere) -> tuple[NDArray, dict]:
+    return transforms.scale(*[definition.radius] * 3), {}
 
 
-KIND = registry.register(
-    registry.ShapeKind(
-        name="sphere",
-        command="Sphere",
-        definition=model.Sphere,
-        read=read_sphere,
-        collector=_Collector,
-        noun="a sphere",
-    )
+SPHERE = AffineKind(
+    name="sphere",
+    command="Sphere",
+    noun="a sphere",
+    definition=model.Sphere,
+    params={"radius": Param("r", 1.0)},
+    check=_check,
+    set_type=SphereSet,
+    prepare=_prepare,
+    order=0,
 )
+KIND = register(SPHERE)

@@ -24,18 +24,32 @@ support function of its convex hull: the dual nested norm
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
 from raytracer.core.errors import Location, SceneError
-from raytracer.shapes import registry
 from raytracer.shapes import superquadric_kernel as kernel
-from raytracer.shapes.base import Surface, affine_inverses, box_extent, box_spheres, cast_floats
+from raytracer.shapes.affine import (
+    AffineKernel,
+    AffineKind,
+    AffineSet,
+    AffineShapes,
+    Given,
+    Param,
+    column,
+    register,
+)
 
-__all__ = ["SuperquadricDefinition", "SuperquadricSet", "Superquadrics", "support"]
+__all__ = [
+    "SUPERQUADRIC",
+    "SuperquadricDefinition",
+    "SuperquadricSet",
+    "Superquadrics",
+    "support",
+]
 
 MAX_EXPONENT = 4.0
 
@@ -95,43 +109,75 @@ def _smallest_radius(a: NDArray, c: NDArray) -> NDArray:
     return np.exp(-lg).min(axis=0)
 
 
+class SuperquadricKernel(AffineKernel):
+    """The unit superquadric in object space; see :mod:`raytracer.shapes.superquadric_kernel`.
+
+    Its columns ``a`` and ``c`` are the powers ``2/e`` and ``2/n``.
+    """
+
+    # The search loops in Python over its steps, each costing a fixed time: large
+    # chunks spread it (measured: 1 << 16 renders the gallery of 100 ~10% faster than
+    # 1 << 14); its ~36 rows of state per pair stay ~20 MB.
+    chunk_elements: ClassVar[int] = 1 << 16
+
+    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+        """Hit distances (:func:`.superquadric_kernel.intersect`)."""
+        a, c = columns["a"], columns["c"]
+        return kernel.intersect(object_from_world, a, c, origins, directions, t_min, t_max)
+
+    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+        """Hit points, normals and bands (:func:`.superquadric_kernel.surface`)."""
+        return kernel.surface(
+            world_from_object,
+            object_from_world,
+            columns["a"],
+            columns["c"],
+            origins,
+            directions,
+            t,
+        )
+
+    def bounds(self, world_from_object, columns):
+        """Tight boxes (module notes)."""
+        return _padded_bounds(world_from_object, columns["a"], columns["c"])
+
+
+class Superquadrics(AffineShapes):
+    """Superquadrics in the form rays use (:class:`SuperquadricKernel`).
+
+    Convex where ``e <= 2`` and ``n <= 2``.
+    """
+
+
 @dataclass(frozen=True)
-class SuperquadricSet:
+class SuperquadricSet(AffineSet):
     """Every superquadric instance of a world: the unit solid under affine maps.
 
     Attributes
     ----------
-    world_from_object, object_from_world : (P, 3, 4) float
-        The maps (top rows) and their inverses.
     e, n : (P,) float
         The exponents.
-    material : (P,) intp
     """
 
-    world_from_object: NDArray
-    object_from_world: NDArray
-    e: NDArray
-    n: NDArray
-    material: NDArray
+    e: NDArray = field(metadata=column())
+    n: NDArray = field(metadata=column())
     kind: ClassVar[str] = "superquadric"
+    kernel: ClassVar[AffineKernel] = SuperquadricKernel()
+    shape_type: ClassVar[type] = Superquadrics
 
-    @property
-    def count(self) -> int:
-        """Number of superquadrics."""
-        return len(self.material)
+    def columns(self) -> dict[str, NDArray]:
+        """The powers ``a = 2/e`` and ``c = 2/n``, in the world's dtype."""
+        a, c = kernel.exponents(self.e, self.n)
+        return {"a": a.astype(self.e.dtype), "c": c.astype(self.e.dtype)}
+
+    def convexity(self) -> NDArray:
+        """``e <= 2`` and ``n <= 2``."""
+        return (self.e <= 2) & (self.n <= 2)
 
     def bounds(self) -> tuple[NDArray, NDArray]:
         """Tight axis-aligned boxes ``(lo, hi)``, each ``(P, 3)`` (module notes)."""
         a, c = kernel.exponents(self.e, self.n)
         return _padded_bounds(self.world_from_object, a, c)
-
-    def astype(self, dtype: DTypeLike) -> SuperquadricSet:
-        """The same superquadrics in ``dtype``."""
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        """The largest absolute coordinate of any box."""
-        return box_extent(*self.bounds())
 
     def smallest_feature(self) -> float:
         """The smallest semi-axis times the solid's smallest radius (its spikes' waist)."""
@@ -142,155 +188,36 @@ class SuperquadricSet:
         a, c = kernel.exponents(self.e.astype(np.float64), self.n.astype(np.float64))
         return float((sigma * _smallest_radius(a, c)).min())
 
-    def shapes(self, first_id: int) -> list:
-        """One :class:`Superquadrics` with global ids ``first_id + i``."""
-        a, c = kernel.exponents(self.e, self.n)
-        return [
-            Superquadrics(
-                ids=first_id + np.arange(self.count),
-                world_cm=np.ascontiguousarray(self.world_from_object.transpose(1, 2, 0)),
-                object_cm=np.ascontiguousarray(self.object_from_world.transpose(1, 2, 0)),
-                a=a.astype(self.e.dtype),
-                c=c.astype(self.e.dtype),
-                material=self.material,
-                convex=(self.e <= 2) & (self.n <= 2),
-            )
-        ]
-
-
-@dataclass(frozen=True)
-class Superquadrics:
-    """Superquadrics in the form rays use; see :mod:`raytracer.shapes.superquadric_kernel`.
-
-    The maps are component-major, ``(3, 4, P)``, as :class:`~raytracer.shapes.sphere_set.Ellipsoids`
-    keeps them (gathers per pair are twelve 1-D takes).
-
-    Attributes
-    ----------
-    a, c : (P,) float
-        The powers ``2/e`` and ``2/n``.
-    convex : (P,) bool
-        ``e <= 2`` and ``n <= 2``.
-    """
-
-    ids: NDArray
-    world_cm: NDArray  # (3, 4, P) world_from_object
-    object_cm: NDArray  # (3, 4, P) object_from_world
-    a: NDArray
-    c: NDArray
-    material: NDArray
-    convex: NDArray
-    # The search loops in Python over its steps, each costing a fixed time: large
-    # chunks spread it (measured: 1 << 16 renders the gallery of 100 ~10% faster than
-    # 1 << 14); its ~36 rows of state per pair stay ~20 MB.
-    chunk_elements: ClassVar[int] = 1 << 16
-    exact_spheres: ClassVar[bool] = False
-
-    def _maps(self, cm: NDArray, prims) -> NDArray:
-        return cm.take(prims, axis=2).transpose(2, 0, 1)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight boxes ``(lo, hi)``, each ``(P, 3)``."""
-        return _padded_bounds(self.world_cm.transpose(2, 0, 1), self.a, self.c)
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """The spheres round the boxes."""
-        return box_spheres(*self.bounds())
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(P, N)`` of N rays on every superquadric."""
-        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
-        a, c = self.a[:, None], self.c[:, None]
-        return kernel.intersect(maps, a, c, origins, directions, t_min, t_max)
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (superquadric, ray) pairs."""
-        maps = self._maps(self.object_cm, prims)
-        return kernel.intersect(
-            maps, self.a.take(prims), self.c.take(prims), origins, directions, t_min, t_max
-        )
-
-    def select(self, which: NDArray) -> Superquadrics:
-        """The superquadrics at local indices ``which`` as a set of their own."""
-        return Superquadrics(
-            self.ids[which],
-            self.world_cm.take(which, axis=2),
-            self.object_cm.take(which, axis=2),
-            self.a[which],
-            self.c[which],
-            self.material[which],
-            self.convex[which],
-        )
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        """Hit points, normals and bands of rays on the superquadric each hit."""
-        return kernel.surface(
-            self._maps(self.world_cm, prims),
-            self._maps(self.object_cm, prims),
-            self.a.take(prims),
-            self.c.take(prims),
-            origins,
-            directions,
-            t,
-        )
-
 
 # --------------------------------------------------------------------------------------
 # The scene command and the flattener
 
 
-def read_superquadric(reader, node, name: str) -> SuperquadricDefinition:
-    """Read ``(Superquadric name (exponents e n) (material m))``; e = n = 1 by default."""
-    from raytracer.scene.parser import MATERIAL, Arity
-
-    table = {"exponents": Arity("e n", 2, 2), **MATERIAL}
-    subs = reader.subcommands(node.items[2:], "Superquadric", table)
-    e = n = 1.0
-    if "exponents" in subs:
-        sub = subs["exponents"]
-        e, n = (float(v) for v in sub.values)
-        for value, token, label in zip((e, n), sub.tokens, ("e", "n"), strict=True):
-            if not 0.0 < value <= MAX_EXPONENT:
-                where = getattr(token, "where", sub.where)
-                raise SceneError(
-                    f"superquadric exponent {label} = {value:g} is outside (0, 4]", where
-                )
-    material = reader.material_ref(subs, "superquadric", name, node)
-    return SuperquadricDefinition(name, e, n, material, node.open)
+def _check(given: Given) -> dict:
+    """Both exponents in ``(0, 4]``."""
+    e, n = given.values["exponents"]
+    for i, (value, label) in enumerate(zip((e, n), ("e", "n"), strict=True)):
+        if not 0.0 < value <= MAX_EXPONENT:
+            raise SceneError(
+                f"superquadric exponent {label} = {value:g} is outside (0, 4]",
+                given.value_where("exponents", i),
+            )
+    return {"e": e, "n": n}
 
 
-class _Collector:
-    """Superquadric instances in world order, as ``(3, 4)`` maps and exponents."""
-
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.world: list[NDArray] = []
-        self.exponents: list[tuple[float, float]] = []
-        self.material: list[int] = []
-
-    def add(self, definition: SuperquadricDefinition, matrix, material: int, instance) -> None:
-        self.world.append(np.asarray(matrix, float)[:3])
-        self.exponents.append((definition.e, definition.n))
-        self.material.append(material)
-
-    def finish(self) -> SuperquadricSet:
-        world = np.array(self.world, dtype=float).reshape(-1, 3, 4)
-        en = np.array(self.exponents, dtype=float).reshape(-1, 2)
-        if len(world):
-            inverse = affine_inverses(world)
-        else:
-            inverse = world.copy()
-        return SuperquadricSet(
-            world, inverse, en[:, 0].copy(), en[:, 1].copy(), np.array(self.material, np.intp)
-        )
+def _prepare(definition: SuperquadricDefinition) -> tuple[None, dict]:
+    return None, {"e": definition.e, "n": definition.n}
 
 
-KIND = registry.register(
-    registry.ShapeKind(
-        name="superquadric",
-        command="Superquadric",
-        definition=SuperquadricDefinition,
-        read=read_superquadric,
-        collector=_Collector,
-        noun="a superquadric",
-    )
+SUPERQUADRIC = AffineKind(
+    name="superquadric",
+    command="Superquadric",
+    noun="a superquadric",
+    definition=SuperquadricDefinition,
+    params={"exponents": Param("e n", (1.0, 1.0))},
+    check=_check,
+    set_type=SuperquadricSet,
+    prepare=_prepare,
+    order=70,
 )
+KIND = register(SUPERQUADRIC)

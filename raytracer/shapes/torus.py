@@ -31,18 +31,27 @@ meet it again (its inner side is shadowed by the rest of the ring), so
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import DTypeLike, NDArray
+from numpy.typing import NDArray
 
 from raytracer.core.errors import Location, SceneError
 from raytracer.scene import transforms
-from raytracer.shapes import registry, torus_kernel
-from raytracer.shapes.base import Surface, affine_inverses, box_extent, cast_floats
+from raytracer.shapes import torus_kernel
+from raytracer.shapes.affine import (
+    AffineKernel,
+    AffineKind,
+    AffineSet,
+    AffineShapes,
+    Given,
+    Param,
+    column,
+    register,
+)
 
-__all__ = ["Tori", "Torus", "TorusSet", "read_torus"]
+__all__ = ["TORUS", "Tori", "Torus", "TorusSet", "torus_bounds"]
 
 DEFAULT_MAJOR = 1.0
 DEFAULT_MINOR = 0.25
@@ -83,45 +92,78 @@ def torus_bounds(world_from_object: NDArray, major: NDArray, minor: NDArray):
     return centre - half, centre + half
 
 
+class TorusKernel(AffineKernel):
+    """The torus of outer radius 1 in object space; see :mod:`raytracer.shapes.torus_kernel`.
+
+    Its columns ``major`` and ``minor`` are the radii there (``R + r = 1``).
+    """
+
+    # The quartic keeps about twenty (4, M) temporaries alive: smaller chunks than
+    # the spheres' keep them in cache.
+    chunk_elements: ClassVar[int] = 1 << 14
+
+    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+        """Hit distances (:func:`.torus_kernel.intersect`)."""
+        return torus_kernel.intersect(
+            object_from_world,
+            columns["major"],
+            columns["minor"],
+            origins,
+            directions,
+            t_min,
+            t_max,
+        )
+
+    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+        """Hit points, normals and bands (:func:`.torus_kernel.surface`)."""
+        return torus_kernel.surface(
+            world_from_object,
+            object_from_world,
+            columns["major"],
+            columns["minor"],
+            origins,
+            directions,
+            t,
+        )
+
+    def bounds(self, world_from_object, columns):
+        """Tight boxes (:func:`torus_bounds`)."""
+        return torus_bounds(world_from_object, columns["major"], columns["minor"])
+
+    def bounding_spheres(self, world_from_object, columns):
+        """``(3, P)`` centres and ``(P,)`` radii: the outer radius 1 under the largest stretch."""
+        linear = world_from_object[:, :, :3].astype(np.float64)
+        stretch = np.linalg.svd(linear, compute_uv=False)[:, 0] if len(linear) else np.zeros(0)
+        radius = (stretch * (1 + 1e-9)).astype(world_from_object.dtype)
+        return np.ascontiguousarray(world_from_object[:, :, 3].T), radius
+
+
+class Tori(AffineShapes):
+    """Tori in the form ray queries use (:class:`TorusKernel`).
+
+    Not convex: a shadow ray leaving a torus may meet it again.
+    """
+
+
 @dataclass(frozen=True)
-class TorusSet:
+class TorusSet(AffineSet):
     """Every torus instance of a world, as the torus of outer radius 1 under an affine map.
 
     Attributes
     ----------
-    world_from_object : (P, 3, 4) float
-        Top rows of the matrix taking the object-space torus to the instance.
-    object_from_world : (P, 3, 4) float
-        Its inverse (top rows).
     major, minor : (P,) float
         ``R / (R + r)`` and ``r / (R + r)``: the radii in object space.
-    material : (P,) intp
-        Material id of each torus.
     """
 
-    world_from_object: NDArray
-    object_from_world: NDArray
-    major: NDArray
-    minor: NDArray
-    material: NDArray
+    major: NDArray = field(metadata=column())
+    minor: NDArray = field(metadata=column())
     kind: ClassVar[str] = "torus"
+    kernel: ClassVar[AffineKernel] = TorusKernel()
+    shape_type: ClassVar[type] = Tori
 
-    @property
-    def count(self) -> int:
-        """Number of tori."""
-        return len(self.material)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight axis-aligned boxes ``(lo, hi)``, each ``(P, 3)`` (see :func:`torus_bounds`)."""
-        return torus_bounds(self.world_from_object, self.major, self.minor)
-
-    def astype(self, dtype: DTypeLike) -> TorusSet:
-        """The same tori in ``dtype``."""
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        """The largest absolute coordinate of any torus's box."""
-        return box_extent(*self.bounds())
+    def convexity(self) -> bool:
+        """False: the inner side of the ring is shadowed by the rest of it."""
+        return False
 
     def smallest_feature(self) -> float:
         """The thinnest tube: ``minor`` times the map's smallest stretch."""
@@ -131,177 +173,47 @@ class TorusSet:
         stretch = np.linalg.svd(linear, compute_uv=False)[:, -1]
         return float((self.minor.astype(np.float64) * stretch).min())
 
-    def shapes(self, first_id: int) -> list:
-        """One :class:`Tori` with global ids ``first_id + i``."""
-        ids = first_id + np.arange(self.count)
-        return [
-            Tori.of(
-                ids,
-                self.world_from_object,
-                self.object_from_world,
-                self.major,
-                self.minor,
-                self.material,
-            )
-        ]
-
-
-@dataclass(frozen=True)
-class Tori:
-    """Tori in the form ray queries use; see :mod:`raytracer.shapes.torus_kernel`.
-
-    The maps are stored component-major, ``(3, 4, P)``, as for ellipsoids, so that
-    gathering those of M pairs is twelve 1-D takes.
-    """
-
-    ids: NDArray
-    world_cm: NDArray  # (3, 4, P) world_from_object
-    object_cm: NDArray  # (3, 4, P) object_from_world
-    major: NDArray  # (P,)
-    minor: NDArray  # (P,)
-    material: NDArray
-    # The quartic keeps about twenty (4, M) temporaries alive: smaller chunks than
-    # the spheres' keep them in cache.
-    chunk_elements: ClassVar[int] = 1 << 14
-    exact_spheres: ClassVar[bool] = False
-    convex: ClassVar[bool] = False
-
-    @classmethod
-    def of(cls, ids, world_from_object, object_from_world, major, minor, material) -> Tori:
-        """From ``(P, 3, 4)`` maps."""
-        return cls(
-            ids,
-            np.ascontiguousarray(world_from_object.transpose(1, 2, 0)),
-            np.ascontiguousarray(object_from_world.transpose(1, 2, 0)),
-            major,
-            minor,
-            material,
-        )
-
-    def _maps(self, cm: NDArray, prims) -> NDArray:
-        return cm.take(prims, axis=2).transpose(2, 0, 1)
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Tight boxes ``(lo, hi)``, each ``(P, 3)`` (see :func:`torus_bounds`)."""
-        return torus_bounds(self.world_cm.transpose(2, 0, 1), self.major, self.minor)
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """``(3, P)`` centres and ``(P,)`` radii: the outer radius 1 under the largest stretch."""
-        linear = self.world_cm[:, :3].transpose(2, 0, 1).astype(np.float64)
-        stretch = np.linalg.svd(linear, compute_uv=False)[:, 0] if len(linear) else np.zeros(0)
-        radius = (stretch * (1 + 1e-9)).astype(self.world_cm.dtype)
-        return np.ascontiguousarray(self.world_cm[:, 3]), radius
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(P, N)`` of N rays on every torus."""
-        maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
-        return torus_kernel.intersect(
-            maps, self.major[:, None], self.minor[:, None], origins, directions, t_min, t_max
-        )
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (torus, ray) pairs."""
-        return torus_kernel.intersect(
-            self._maps(self.object_cm, prims),
-            self.major.take(prims),
-            self.minor.take(prims),
-            origins,
-            directions,
-            t_min,
-            t_max,
-        )
-
-    def select(self, which: NDArray) -> Tori:
-        """The tori at local indices ``which`` as a set of their own."""
-        return Tori(
-            self.ids[which],
-            self.world_cm.take(which, axis=2),
-            self.object_cm.take(which, axis=2),
-            self.major[which],
-            self.minor[which],
-            self.material[which],
-        )
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        """Hit points, normals and bands of rays on the torus each hit."""
-        return torus_kernel.surface(
-            self._maps(self.world_cm, prims),
-            self._maps(self.object_cm, prims),
-            self.major.take(prims),
-            self.minor.take(prims),
-            origins,
-            directions,
-            t,
-        )
-
 
 # --------------------------------------------------------------------------------------
 # The scene command and the flattener
 
 
-def read_torus(reader, node, name: str) -> Torus:
-    """Read ``(Torus name (major R) (minor r) (material m))``; defaults R = 1, r = 0.25."""
-    from raytracer.scene.parser import MATERIAL, Arity
-
-    table = {"major": Arity("R", 1, 1), "minor": Arity("r", 1, 1), **MATERIAL}
-    subs = reader.subcommands(node.items[2:], "Torus", table)
-    major = float(subs["major"].values[0]) if "major" in subs else DEFAULT_MAJOR
-    minor = float(subs["minor"].values[0]) if "minor" in subs else DEFAULT_MINOR
+def _check(given: Given) -> dict:
+    """Both radii positive; a warning for a tube below the kernel's resolution."""
+    major, minor = given.values["major"], given.values["minor"]
     if not minor > 0:
-        where = subs["minor"].where if "minor" in subs else node.open
-        raise SceneError(f"a torus's minor radius must be positive, got {minor:g}", where)
+        raise SceneError(
+            f"a torus's minor radius must be positive, got {minor:g}", given.where("minor")
+        )
     if not major > 0:
-        where = subs["major"].where if "major" in subs else node.open
         hint = " (with 0 the torus is a sphere counted twice: use a Sphere)" if major == 0 else ""
-        raise SceneError(f"a torus's major radius must be positive, got {major:g}{hint}", where)
+        raise SceneError(
+            f"a torus's major radius must be positive, got {major:g}{hint}", given.where("major")
+        )
     if minor < THINNEST * major:
-        where = subs["minor"].where if "minor" in subs else node.open
-        reader.warn(
+        given.warn(
             f"a torus's tube thinner than {THINNEST:g} of its ring is below the kernel's"
             " resolution: some of its hits will be lost",
-            where,
+            given.where("minor"),
         )
-    material = reader.material_ref(subs, "torus", name, node)
-    return Torus(name=name, major=major, minor=minor, material=material, where=node.open)
+    return {"major": major, "minor": minor}
 
 
-class _Collector:
-    """Torus instances in world order, as ``(3, 4)`` maps of the torus of outer radius 1."""
-
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.world: list[NDArray] = []
-        self.major: list[float] = []
-        self.minor: list[float] = []
-        self.material: list[int] = []
-
-    def add(self, definition: Torus, matrix: NDArray, material: int, instance) -> None:
-        outer = definition.major + definition.minor
-        self.world.append(matrix[:3] @ transforms.scale(outer, outer, outer))
-        self.major.append(definition.major / outer)
-        self.minor.append(definition.minor / outer)
-        self.material.append(material)
-
-    def finish(self) -> TorusSet:
-        if not self.world:
-            empty = np.zeros((0, 3, 4))
-            return TorusSet(empty, empty.copy(), np.zeros(0), np.zeros(0), np.zeros(0, np.intp))
-        world = np.array(self.world)
-        return TorusSet(
-            world_from_object=world,
-            object_from_world=affine_inverses(world),
-            major=np.array(self.major),
-            minor=np.array(self.minor),
-            material=np.array(self.material, dtype=np.intp),
-        )
+def _prepare(definition: Torus) -> tuple[NDArray, dict]:
+    outer = definition.major + definition.minor
+    row = {"major": definition.major / outer, "minor": definition.minor / outer}
+    return transforms.scale(outer, outer, outer), row
 
 
-KIND = registry.register(
-    registry.ShapeKind(
-        name="torus",
-        command="Torus",
-        definition=Torus,
-        read=read_torus,
-        collector=_Collector,
-        noun="a torus",
-    )
+TORUS = AffineKind(
+    name="torus",
+    command="Torus",
+    noun="a torus",
+    definition=Torus,
+    params={"major": Param("R", DEFAULT_MAJOR), "minor": Param("r", DEFAULT_MINOR)},
+    check=_check,
+    set_type=TorusSet,
+    prepare=_prepare,
+    order=60,
 )
+KIND = register(TORUS)

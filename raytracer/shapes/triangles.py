@@ -61,17 +61,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from raytracer.core import vecmath
-from raytracer.shapes.base import Surface, box_spheres
+from raytracer.shapes.base import Surface
 from raytracer.shapes.common import gamma
-
-if TYPE_CHECKING:
-    from raytracer.shapes.mesh_set import TriangleSet
 
 # ---------------------------------------------------------------------------------------
 # The ray frame: permutation and shear
@@ -633,141 +629,54 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
 
 
 # ---------------------------------------------------------------------------------------
-# The primitive kind
+# The two forms of the test the mesh kind's shape asks for
 
 
-@dataclass(frozen=True)
-class TriangleShapes:
-    """World-space triangles as a :class:`~raytracer.shapes.base.Shape`.
+def intersect_all(vertices, degenerate_flags, origins, directions, t_min, t_max) -> NDArray:
+    """Hit distances ``(T, N)`` of N rays on every triangle.
 
-    Attributes
+    Parameters
     ----------
-    ids : (T,) intp
-        Global primitive ids.
-    material : (T,) intp
-        Material id of each triangle.
     vertices : (3, 3, T) float
-        ``vertices[k]`` is corner k of every triangle, component-major
-        ``(3, T)``; C-contiguous, so a (component, triangle) gather is one flat
-        ``take``.
-    degenerate : (T,) bool
-        Triangles that are never hit (:func:`degenerate`).
-    normals : (3, 3, T) float or None
-        Corner normals in the same layout, for smooth shading; None for flat.
+        Corner k of every triangle is ``vertices[k]``, component-major (C-contiguous).
+    degenerate_flags : (T,) bool
+        :func:`degenerate` of each triangle.
+    origins, directions, t_min, t_max
+        As for :func:`intersect`, for N rays.
     """
+    v = vertices[:, :, :, None]
+    frame = _frame((v[0], v[1], v[2]), origins, directions)
+    flags = degenerate_flags[:, None]
+    return _solve(frame, t_min, t_max, lambda at: at(flags))
 
-    ids: NDArray
-    material: NDArray
-    vertices: NDArray
-    degenerate: NDArray
-    normals: NDArray | None = None
-    # Smaller chunks than the round spheres': the watertight test's sheared
-    # coordinates and edge functions keep more temporaries alive per element.
-    chunk_elements: ClassVar[int] = 1 << 14
-    exact_spheres: ClassVar[bool] = False
-    convex: ClassVar[bool] = True
 
-    @classmethod
-    def from_world(cls, triangles: TriangleSet, first_id: int) -> TriangleShapes:
-        """The shape of a world's :class:`~raytracer.shapes.mesh_set.TriangleSet`.
+def intersect_pairs(
+    vertices, degenerate_flags, prims, origins, directions, t_min, t_max
+) -> NDArray:
+    """Hit distances ``(M,)`` of M (triangle, ray) pairs; see :func:`intersect_all`.
 
-        Parameters
-        ----------
-        triangles : TriangleSet
-            Corners ``(T, 3, 3)`` (triangle, corner, component), materials and
-            optional corner normals.
-        first_id : int
-            Global id of the first triangle.
-        """
-        vertices = np.ascontiguousarray(triangles.vertices.transpose(1, 2, 0))
-        normals = triangles.vertex_normals
-        if normals is not None:
-            normals = np.ascontiguousarray(normals.transpose(1, 2, 0))
-        return cls(
-            ids=first_id + np.arange(triangles.count, dtype=np.intp),
-            material=np.asarray(triangles.material),
-            vertices=vertices,
-            degenerate=degenerate(*vertices),
-            normals=normals,
-        )
-
-    @property
-    def smooth(self) -> bool:
-        """Whether the triangles shade with interpolated corner normals."""
-        return self.normals is not None
-
-    @property
-    def v0(self) -> NDArray:
-        """Corner 0 of every triangle, ``(3, T)``."""
-        return self.vertices[0]
-
-    @property
-    def v1(self) -> NDArray:
-        """Corner 1 of every triangle, ``(3, T)``."""
-        return self.vertices[1]
-
-    @property
-    def v2(self) -> NDArray:
-        """Corner 2 of every triangle, ``(3, T)``."""
-        return self.vertices[2]
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        """Boxes ``(lo, hi)``, each ``(T, 3)``: exact, as corners are exact floats."""
-        return self.vertices.min(axis=0).T, self.vertices.max(axis=0).T
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        """The spheres round the triangles' boxes."""
-        return box_spheres(*self.bounds())
-
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(T, N)`` of N rays on every triangle."""
-        v = self.vertices[:, :, :, None]
-        frame = _frame((v[0], v[1], v[2]), origins, directions)
-        flags = self.degenerate[:, None]
-        return _solve(frame, t_min, t_max, lambda at: at(flags))
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        """Hit distances ``(M,)`` of M (triangle, ray) pairs.
-
-        The corners are gathered straight into the ray frame: component ``k``
-        of triangle ``p``'s corner is element ``k T + p`` of that corner's flat
-        ``(3 T,)`` array, so the permutation costs no more than the gather.
-        """
-        count = len(self.ids)
-        dtype = np.result_type(self.vertices, origins, directions)
-        origins, directions = (
-            origins.astype(dtype, copy=False),
-            directions.astype(dtype, copy=False),
-        )
-        vertices = self.vertices.astype(dtype, copy=False)
-        k = axes(directions)
-        pick = _Picker(k)
-        d = [pick(directions, j) for j in range(3)]
-        o = [pick(origins, j) for j in range(3)]
-        where = [kj * count + prims for kj in k]
-        # One block for the nine coordinates: fewer, larger allocations.
-        block = np.empty((3, 3, len(prims)), dtype=dtype)
-        for c, corner in enumerate(vertices):
-            flat = corner.reshape(-1)
-            for j in range(3):
-                flat.take(where[j], out=block[j, c])
-                block[j, c] -= o[j]
-        frame = _Frame(list(block[0]), list(block[1]), list(block[2]), *shear_factors(*d))
-        return _solve(frame, t_min, t_max, lambda at: self.degenerate[at(prims)])
-
-    def select(self, which: NDArray) -> TriangleShapes:
-        """The triangles at local indices ``which`` as a kind of their own."""
-        normals = None if self.normals is None else np.ascontiguousarray(self.normals[:, :, which])
-        return TriangleShapes(
-            ids=self.ids[which],
-            material=self.material[which],
-            vertices=np.ascontiguousarray(self.vertices[:, :, which]),
-            degenerate=self.degenerate[which],
-            normals=normals,
-        )
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        """Hit points, normals and bands of rays on the triangle each hit."""
-        v = self.vertices[:, :, prims]
-        normals = None if self.normals is None else self.normals[:, :, prims]
-        return surface(v[0], v[1], v[2], origins, directions, t, normals)
+    The corners are gathered straight into the ray frame: component ``k`` of
+    triangle ``p``'s corner is element ``k T + p`` of that corner's flat ``(3 T,)``
+    array, so the permutation costs no more than the gather.
+    """
+    count = vertices.shape[2]
+    dtype = np.result_type(vertices, origins, directions)
+    origins, directions = (
+        origins.astype(dtype, copy=False),
+        directions.astype(dtype, copy=False),
+    )
+    vertices = vertices.astype(dtype, copy=False)
+    k = axes(directions)
+    pick = _Picker(k)
+    d = [pick(directions, j) for j in range(3)]
+    o = [pick(origins, j) for j in range(3)]
+    where = [kj * count + prims for kj in k]
+    # One block for the nine coordinates: fewer, larger allocations.
+    block = np.empty((3, 3, len(prims)), dtype=dtype)
+    for c, corner in enumerate(vertices):
+        flat = corner.reshape(-1)
+        for j in range(3):
+            flat.take(where[j], out=block[j, c])
+            block[j, c] -= o[j]
+    frame = _Frame(list(block[0]), list(block[1]), list(block[2]), *shear_factors(*d))
+    return _solve(frame, t_min, t_max, lambda at: degenerate_flags[at(prims)])

@@ -45,7 +45,7 @@ def lenses(world_from_object, k, dtype=np.float64) -> Lenses:
     w = np.asarray(world_from_object, dtype=np.float64).reshape(-1, 3, 4)
     full = np.concatenate([w, np.tile([0.0, 0.0, 0.0, 1.0], (len(w), 1, 1))], axis=1)
     inverse = np.linalg.inv(full)[:, :3]
-    lens_set = LensSet(w, inverse, np.asarray(k, float), np.zeros(len(w), np.intp))
+    lens_set = LensSet(w, inverse, np.zeros(len(w), np.intp), k=np.asarray(k, float))
     (shape,) = lens_set.astype(dtype).shapes(0)
     return shape
 

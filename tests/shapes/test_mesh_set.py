@@ -2,7 +2,7 @@
 
 What the world asks of the set (its ``extent`` and ``smallest_feature``, for the float32
 check; ``astype``) and the shape it hands to the aggregate (``shapes(first_id)``: one
-:class:`~raytracer.shapes.triangles.TriangleShapes` holding ids ``first_id ..
+:class:`~raytracer.shapes.mesh_set.TriangleShapes` holding ids ``first_id ..
 first_id + count - 1``). The triangle kernel is tested in ``tests/shapes/test_triangles.py``.
 """
 
@@ -13,8 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from raytracer.shapes.base import Shape, ShapeSet
-from raytracer.shapes.mesh_set import TriangleSet
-from raytracer.shapes.triangles import TriangleShapes
+from raytracer.shapes.mesh_set import TriangleSet, TriangleShapes
 
 
 def triangle_set(corners, material=None, normals=None) -> TriangleSet:

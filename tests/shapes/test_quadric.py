@@ -74,10 +74,10 @@ def quadrics(world_from_object, coeffs, box=DEFAULT_BOUNDS, dtype=np.float64) ->
     quadric_set = QuadricSet(
         w,
         inverse,
-        np.array([normalized(c) for c in rows]),
-        boxes.copy(),
-        np.array([is_convex(c) for c in rows]),
         np.zeros(p, np.intp),
+        coeffs=np.array([normalized(c) for c in rows]),
+        box=boxes.copy(),
+        convex=np.array([is_convex(c) for c in rows]),
     )
     (shape,) = quadric_set.astype(dtype).shapes(0)
     return shape
@@ -341,16 +341,16 @@ def test_all_and_pairs_give_identical_distances():
     ]
     # One shape holding every family: stack the single ones.
     shape = Quadrics(
+        shapes[0].kernel,
         np.arange(len(names)),
         np.concatenate([s.world_cm for s in shapes], axis=2),
         np.concatenate([s.object_cm for s in shapes], axis=2),
-        np.concatenate([s.s for s in shapes], axis=1),
-        np.concatenate([s.g for s in shapes], axis=1),
-        np.concatenate([s.j for s in shapes]),
-        np.concatenate([s.lo for s in shapes], axis=1),
-        np.concatenate([s.hi for s in shapes], axis=1),
-        np.concatenate([s.convex for s in shapes]),
         np.zeros(len(names), np.intp),
+        {
+            key: np.concatenate([s.columns[key] for s in shapes], axis=-1)
+            for key in ("s", "g", "j", "lo", "hi")
+        },
+        np.concatenate([s.convex for s in shapes]),
     )
     o = rng.uniform(-6, 6, (3, 300))
     d = rng.uniform(-1, 1, (3, 1)) - o

@@ -46,7 +46,7 @@ def superquadric_set(maps, e, n) -> SuperquadricSet:
     full = np.concatenate([maps, np.tile([0.0, 0.0, 0.0, 1.0], (len(maps), 1, 1))], axis=1)
     inverse = np.linalg.inv(full)[:, :3]
     e, n = (np.broadcast_to(np.asarray(v, float), (len(maps),)).copy() for v in (e, n))
-    return SuperquadricSet(maps, inverse, e, n, np.zeros(len(maps), dtype=np.intp))
+    return SuperquadricSet(maps, inverse, np.zeros(len(maps), dtype=np.intp), e=e, n=n)
 
 
 def surface_points(e: float, n: float, count: int = 4000, seed: int = 0) -> np.ndarray:
@@ -209,7 +209,7 @@ def test_intersect_all_and_pairs_agree():
     rng = np.random.default_rng(3)
     sq = superquadric_set([random_map(rng) for _ in range(7)], rng.choice(EXPONENTS, 7), 1.0)
     sq = SuperquadricSet(
-        sq.world_from_object, sq.object_from_world, sq.e, rng.choice(EXPONENTS, 7), sq.material
+        sq.world_from_object, sq.object_from_world, sq.material, e=sq.e, n=rng.choice(EXPONENTS, 7)
     )
     (shape,) = sq.shapes(0)
     origins = rng.normal(scale=8, size=(3, 300))

@@ -435,5 +435,7 @@ def test_tori_select_keeps_ids_and_maps():
 
 
 def test_empty_torus_set():
-    tori = TorusSet(*(np.zeros((0, 3, 4)),) * 2, np.zeros(0), np.zeros(0), np.zeros(0, np.intp))
+    tori = TorusSet(
+        *(np.zeros((0, 3, 4)),) * 2, np.zeros(0, np.intp), major=np.zeros(0), minor=np.zeros(0)
+    )
     assert tori.count == 0 and tori.extent() == 0.0

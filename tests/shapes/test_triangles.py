@@ -1,7 +1,7 @@
 """Tests of :mod:`raytracer.shapes.triangles`: the watertight ray-triangle kernel.
 
 Ray-triangle intersection: hits, watertightness, degenerate cases and spawned rays, and
-the kernel's :class:`~raytracer.shapes.triangles.TriangleShapes` (the mesh kind's
+the kernel's :class:`~raytracer.shapes.mesh_set.TriangleShapes` (the mesh kind's
 :class:`~raytracer.shapes.base.Shape`).
 
 Properties in the spirit of pbrt-v4's ``shapes_test.cpp`` (``Triangle.Reintersect``,
@@ -23,8 +23,7 @@ from raytracer.core import vecmath
 from raytracer.core.hits import offset_origin
 from raytracer.shapes import triangles as tri
 from raytracer.shapes.base import Shape
-from raytracer.shapes.mesh_set import TriangleSet
-from raytracer.shapes.triangles import TriangleShapes
+from raytracer.shapes.mesh_set import TriangleSet, TriangleShapes
 
 U = np.finfo(np.float64).eps / 2
 INF = np.inf
