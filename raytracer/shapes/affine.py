@@ -16,7 +16,8 @@ definition's own frame). What they share lives here, once:
 * the form rays use: :class:`AffineShapes`, which keeps the maps component-major,
   ``(3, 4, P)``, so gathering those of N rays' primitives is twelve 1-D takes,
   and hands the kind's :class:`AffineKernel` the gathered maps and per-primitive
-  columns. Only the kernel knows the solid's math.
+  columns, and the rays carried into the primitives' frames once
+  (:class:`ObjectRays`). Only the kernel knows the solid's math.
 
 A new affine kind is then one module: its definition, its :class:`AffineSet`
 subclass, its :class:`AffineKernel` and one :func:`register` call (with a kernel
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -36,6 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
+from raytracer.core import vecmath
 from raytracer.core.errors import Location
 from raytracer.scene.syntax import MATERIAL, Arity, Sub
 from raytracer.shapes import registry
@@ -48,6 +51,7 @@ __all__ = [
     "AffineSet",
     "AffineShapes",
     "Given",
+    "ObjectRays",
     "Param",
     "column",
     "register",
@@ -60,12 +64,58 @@ Columns = Mapping[str, NDArray]
 # The kernel: a kind's math in its object space
 
 
+class ObjectRays:
+    """Rays and the maps into their primitives' frames; the mapped rays made once, on demand.
+
+    Attributes
+    ----------
+    object_from_world : (P, 1, 3, 4) or (M, 3, 4) float
+        The maps, in the kernel's precision.
+    origins, directions : (3, N) or (3, M) float
+        The world-space rays, as given (a ``(3, 1)`` origin is shared by every ray).
+    dtype : dtype
+        The world rays' dtype: that of the distances and surfaces a kernel returns.
+    """
+
+    def __init__(self, object_from_world, origins, directions, precision=None) -> None:
+        if precision is not None:
+            object_from_world = np.asarray(object_from_world, dtype=precision)
+        self.object_from_world = object_from_world
+        self.origins = origins
+        self.directions = directions
+        self.precision = precision
+
+    @functools.cached_property
+    def dtype(self) -> np.dtype:
+        """The world rays' dtype."""
+        return np.result_type(self.origins, self.directions)
+
+    def _world(self, v: NDArray) -> NDArray:
+        return v if self.precision is None else np.asarray(v, dtype=self.precision)
+
+    @functools.cached_property
+    def o(self) -> list[NDArray]:
+        """The origins in object space, three rows (:func:`~raytracer.core.vecmath.affine_rows`)."""
+        return vecmath.affine_rows(
+            self.object_from_world, self._world(self.origins), translate=True
+        )
+
+    @functools.cached_property
+    def d(self) -> list[NDArray]:
+        """The directions in object space, three rows (not unit length)."""
+        return vecmath.affine_rows(
+            self.object_from_world, self._world(self.directions), translate=False
+        )
+
+
 class AffineKernel(abc.ABC):
     """What a kind computes in its object space; one instance per kind (or variant).
 
-    Columns are per-primitive arrays with the primitive axis last, ``(P,)`` or
-    ``(K, P)``; the base hands the kernel the columns of the primitives in play,
-    gathered the way the maps are (``(..., P, 1)`` against every ray, ``(..., M)``
+    The base carries the rays into the primitives' frames (:class:`ObjectRays`);
+    the kernel solves them there, and maps its hit points and normals back with
+    the maps it is given. Columns are per-primitive arrays with the primitive axis
+    last, ``(P,)`` or ``(K, P)``; the base hands the kernel those of the primitives
+    in play, gathered as the maps are (``(..., P, 1)`` against every ray, ``(..., M)``
     per pair).
 
     Attributes
@@ -74,32 +124,26 @@ class AffineKernel(abc.ABC):
         See :class:`~raytracer.shapes.base.Shape`.
     exact_spheres : bool
         See :class:`~raytracer.shapes.base.Shape` (False for every affine kind).
+    precision : dtype or None
+        The dtype the kernel solves in (the rays are mapped in it); None for the
+        world's own.
     """
 
     chunk_elements: ClassVar[int] = 1 << 14
     exact_spheres: ClassVar[bool] = False
+    precision: ClassVar[DTypeLike | None] = None
 
     @abc.abstractmethod
-    def intersect(
-        self, object_from_world: NDArray, columns: Columns, origins, directions, t_min, t_max
-    ) -> NDArray:
+    def intersect(self, rays: ObjectRays, columns: Columns, t_min, t_max) -> NDArray:
         """Hit distances of rays on primitives.
 
-        ``object_from_world`` is ``(P, 1, 3, 4)`` against ``origins (3, N)`` for every
-        primitive against every ray (result ``(P, N)``), or ``(M, 3, 4)`` against
-        ``(3, M)`` for M pairs (result ``(M,)``); ``inf`` where a ray misses.
+        ``rays.object_from_world`` is ``(P, 1, 3, 4)`` against ``(3, N)`` rays for
+        every primitive against every ray (result ``(P, N)``), or ``(M, 3, 4)``
+        against ``(3, M)`` for M pairs (result ``(M,)``); ``inf`` where a ray misses.
         """
 
     @abc.abstractmethod
-    def surface(
-        self,
-        world_from_object: NDArray,
-        object_from_world: NDArray,
-        columns: Columns,
-        origins,
-        directions,
-        t,
-    ) -> Surface:
+    def surface(self, rays: ObjectRays, world_from_object: NDArray, columns: Columns, t) -> Surface:
         """Hit points, normals and bands of N rays, given the ``(N, 3, 4)`` maps of their hits."""
 
     @abc.abstractmethod
@@ -204,23 +248,26 @@ class AffineShapes:
         """``(3, P)`` centres and ``(P,)`` radii of spheres holding the primitives."""
         return self.kernel.bounding_spheres(self.world_cm.transpose(2, 0, 1), self.columns)
 
+    def _rays(self, maps: NDArray, origins, directions) -> ObjectRays:
+        return ObjectRays(maps, origins, directions, self.kernel.precision)
+
     def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(P, N)`` of N rays on every primitive."""
         maps = self.object_cm.transpose(2, 0, 1)[:, None]  # (P, 1, 3, 4)
         columns = self._columns(lambda v: v[..., :, None])
-        return self.kernel.intersect(maps, columns, origins, directions, t_min, t_max)
+        return self.kernel.intersect(self._rays(maps, origins, directions), columns, t_min, t_max)
 
     def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
         """Hit distances ``(M,)`` of M (primitive, ray) pairs."""
-        maps = _gathered(self.object_cm, prims)
+        rays = self._rays(_gathered(self.object_cm, prims), origins, directions)
         columns = self._columns(lambda v: v.take(prims, axis=-1))
-        return self.kernel.intersect(maps, columns, origins, directions, t_min, t_max)
+        return self.kernel.intersect(rays, columns, t_min, t_max)
 
     def surface(self, prims, origins, directions, t) -> Surface:
         """Hit points, normals and bands of rays on the primitive each hit."""
-        world, inverse = _gathered(self.world_cm, prims), _gathered(self.object_cm, prims)
+        rays = self._rays(_gathered(self.object_cm, prims), origins, directions)
         columns = self._columns(lambda v: v.take(prims, axis=-1))
-        return self.kernel.surface(world, inverse, columns, origins, directions, t)
+        return self.kernel.surface(rays, _gathered(self.world_cm, prims), columns, t)
 
     def select(self, which: NDArray) -> AffineShapes:
         """The primitives at local indices ``which`` as a set of their own."""

@@ -120,21 +120,23 @@ class AxialKernel(AffineKernel):
         self.profile = profile
         self.closed = closed
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    # The kernel (axial_kernel) still maps the world rays itself: it takes the maps.
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances (:func:`.axial_kernel.intersect`)."""
+        inverse = rays.object_from_world
         return intersect(
-            self.profile, self.closed, object_from_world, origins, directions, t_min, t_max
+            self.profile, self.closed, inverse, rays.origins, rays.directions, t_min, t_max
         )
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.axial_kernel.surface`)."""
         return surface(
             self.profile,
             self.closed,
             world_from_object,
-            object_from_world,
-            origins,
-            directions,
+            rays.object_from_world,
+            rays.origins,
+            rays.directions,
             t,
             columns["mismatch"].transpose(2, 0, 1),
         )

@@ -78,7 +78,13 @@ def intersect(
     # maps to one point per ellipsoid, and costs nothing per ray).
     o = vecmath.affine_rows(m, origins, translate=True)
     d = vecmath.affine_rows(m, directions, translate=False)
+    return intersect_object(o, d, t_min, t_max)
 
+
+def intersect_object(
+    o: list[NDArray], d: list[NDArray], t_min: NDArray | float, t_max: NDArray | float
+) -> NDArray:
+    """:func:`intersect` on rays already in the unit sphere's frame: three rows each."""
     a = vecmath.dot(d, d)
     b = vecmath.dot(o, d)
     c = vecmath.dot(o, o)
@@ -139,9 +145,16 @@ def surface(
     covers that too, converted to world distance along the normal, so that the
     spawned origin is outside the sphere in the arithmetic the test will do.
     """
-    dtype = t.dtype
     o = vecmath.transform_points(object_from_world, origins)
     d = vecmath.transform_vectors(object_from_world, directions)
+    return surface_object(world_from_object, object_from_world, o, d, t)
+
+
+def surface_object(
+    world_from_object: NDArray, object_from_world: NDArray, o: NDArray, d: NDArray, t: NDArray
+) -> Surface:
+    """:func:`surface` given the rays in the spheres' frames, ``o``, ``d (3, N)``."""
+    dtype = t.dtype
     p_obj = o + t * d
     p_obj /= vecmath.norm(p_obj)  # re-project onto the unit sphere
 

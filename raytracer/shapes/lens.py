@@ -82,16 +82,15 @@ class LensKernel(AffineKernel):
     # Two balls' worth of temporaries per element: half the ellipsoids' chunks.
     chunk_elements: ClassVar[int] = 1 << 13
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances (:func:`.lens_kernel.intersect`)."""
-        k = columns["k"]
-        return lens_kernel.intersect(object_from_world, k, origins, directions, t_min, t_max)
+        return lens_kernel.intersect_object(rays.o, rays.d, columns["k"], t_min, t_max)
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.lens_kernel.surface`)."""
-        return lens_kernel.surface(
-            world_from_object, object_from_world, columns["k"], origins, directions, t
-        )
+        o, d = np.stack(rays.o), np.stack(rays.d)
+        inverse = rays.object_from_world
+        return lens_kernel.surface_object(world_from_object, inverse, columns["k"], o, d, t)
 
     def bounds(self, world_from_object, columns):
         """Tight boxes (:func:`lens_bounds`)."""

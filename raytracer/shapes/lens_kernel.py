@@ -151,6 +151,13 @@ def intersect(
     """
     o = vecmath.affine_rows(object_from_world, origins, translate=True)
     d = vecmath.affine_rows(object_from_world, directions, translate=False)
+    return intersect_object(o, d, k, t_min, t_max)
+
+
+def intersect_object(
+    o: list[NDArray], d: list[NDArray], k: NDArray, t_min: NDArray | float, t_max: NDArray | float
+) -> NDArray:
+    """:func:`intersect` on rays already in the lenses' frames: three rows each."""
     a = vecmath.dot(d, d)
     in_low, out_low, meets_low = ball_span(o, d, a, k)  # the z < 0 face's ball
     in_high, out_high, meets_high = ball_span(o, d, a, -k)  # the z > 0 face's ball
@@ -200,9 +207,21 @@ def surface(
     its error bounded as in :func:`raytracer.shapes.ellipsoids.surface`, with
     one more rounding for the offset centre in each direction.
     """
-    dtype = t.dtype
     o = vecmath.transform_points(object_from_world, origins)
     d = vecmath.transform_vectors(object_from_world, directions)
+    return surface_object(world_from_object, object_from_world, k, o, d, t)
+
+
+def surface_object(
+    world_from_object: NDArray,
+    object_from_world: NDArray,
+    k: NDArray,
+    o: NDArray,
+    d: NDArray,
+    t: NDArray,
+) -> Surface:
+    """:func:`surface` given the rays in the lenses' frames, ``o``, ``d (3, N)``."""
+    dtype = t.dtype
     p = o + t * d
     centre_z = np.where(p[2] < 0, k, -k)
     f = p

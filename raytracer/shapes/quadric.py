@@ -220,33 +220,16 @@ class QuadricKernel(AffineKernel):
     # temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 13
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances (:func:`.quadric_kernel.intersect`)."""
-        return quadric_kernel.intersect(
-            object_from_world,
-            columns["s"],
-            columns["g"],
-            columns["j"],
-            columns["lo"],
-            columns["hi"],
-            origins,
-            directions,
-            t_min,
-            t_max,
-        )
+        s, g, j, lo, hi = (columns[key] for key in ("s", "g", "j", "lo", "hi"))
+        return quadric_kernel.intersect_object(rays.o, rays.d, s, g, j, lo, hi, t_min, t_max)
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.quadric_kernel.surface`)."""
-        return quadric_kernel.surface(
-            world_from_object,
-            object_from_world,
-            columns["s"],
-            columns["g"],
-            columns["j"],
-            origins,
-            directions,
-            t,
-        )
+        s, g, j = columns["s"], columns["g"], columns["j"]
+        inverse = rays.object_from_world
+        return quadric_kernel.surface_object(world_from_object, inverse, s, g, j, rays.o, rays.d, t)
 
     def bounds(self, world_from_object, columns):
         """The clipping boxes' images (:func:`box_bounds`)."""

@@ -221,6 +221,11 @@ def intersect(
     """
     o = vecmath.affine_rows(object_from_world, origins, translate=True)
     d = vecmath.affine_rows(object_from_world, directions, translate=False)
+    return intersect_object(o, d, s, g, j, lo, hi, t_min, t_max)
+
+
+def intersect_object(o, d, s, g, j, lo, hi, t_min, t_max) -> NDArray:
+    """:func:`intersect` on rays already in the quadrics' frames: ``o``, ``d`` three rows each."""
     # Infinities and NaNs of degenerate lanes (see the module notes) fail every
     # comparison below: those lanes are misses.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -302,9 +307,14 @@ def surface(
     -------
     Surface
     """
-    dtype = t.dtype
     o = vecmath.affine_rows(object_from_world, origins, translate=True)
     d = vecmath.affine_rows(object_from_world, directions, translate=False)
+    return surface_object(world_from_object, object_from_world, s, g, j, o, d, t)
+
+
+def surface_object(world_from_object, object_from_world, s, g, j, o, d, t) -> Surface:
+    """:func:`surface` given the rays in the quadrics' frames, ``o``, ``d`` three rows each."""
+    dtype = t.dtype
     p = _along(o, d, t)
     p = _reproject(s, g, j, p)
     h = half_gradient(s, g, p)

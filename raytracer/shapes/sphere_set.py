@@ -45,13 +45,14 @@ class EllipsoidKernel(AffineKernel):
     # the quadric's terms keep more temporaries alive per element.
     chunk_elements: ClassVar[int] = 1 << 14
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances of rays on ellipsoids (:func:`.ellipsoids.intersect`)."""
-        return ellipsoids.intersect(object_from_world, origins, directions, t_min, t_max)
+        return ellipsoids.intersect_object(rays.o, rays.d, t_min, t_max)
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.ellipsoids.surface`)."""
-        return ellipsoids.surface(world_from_object, object_from_world, origins, directions, t)
+        o, d = np.stack(rays.o), np.stack(rays.d)
+        return ellipsoids.surface_object(world_from_object, rays.object_from_world, o, d, t)
 
     def bounds(self, world_from_object, columns):
         """Tight boxes ``(lo, hi)``, each ``(P, 3)``.

@@ -120,22 +120,15 @@ class SuperquadricKernel(AffineKernel):
     # 1 << 14); its ~36 rows of state per pair stay ~20 MB.
     chunk_elements: ClassVar[int] = 1 << 16
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances (:func:`.superquadric_kernel.intersect`)."""
-        a, c = columns["a"], columns["c"]
-        return kernel.intersect(object_from_world, a, c, origins, directions, t_min, t_max)
+        return kernel.intersect_object(rays.o, rays.d, columns["a"], columns["c"], t_min, t_max)
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.superquadric_kernel.surface`)."""
-        return kernel.surface(
-            world_from_object,
-            object_from_world,
-            columns["a"],
-            columns["c"],
-            origins,
-            directions,
-            t,
-        )
+        o, d = np.stack(rays.o), np.stack(rays.d)
+        a, c, inverse = columns["a"], columns["c"], rays.object_from_world
+        return kernel.surface_object(world_from_object, inverse, a, c, o, d, t)
 
     def bounds(self, world_from_object, columns):
         """Tight boxes (module notes)."""

@@ -964,6 +964,18 @@ def intersect(
     """
     o = vecmath.affine_rows(object_from_world, origins, translate=True)
     d = vecmath.affine_rows(object_from_world, directions, translate=False)
+    return intersect_object(o, d, a, c, t_min, t_max)
+
+
+def intersect_object(
+    o: list[NDArray],
+    d: list[NDArray],
+    a: NDArray,
+    c: NDArray,
+    t_min: NDArray | float,
+    t_max: NDArray | float,
+) -> NDArray:
+    """:func:`intersect` on rays already in the solids' frames: three rows each."""
     dtype = d[0].dtype
     shape = np.broadcast_shapes(
         o[0].shape, d[0].shape, np.shape(a), np.shape(t_min), np.shape(t_max)
@@ -1087,10 +1099,23 @@ def surface(
     world space (pbrt's ``gamma_3`` rule, along the normal) and of the map back
     (``gamma_3`` of the terms of ``L x + l``, through ``|grad lG|``); then doubles it.
     """
-    dtype = t.dtype
-    u = float(np.finfo(dtype).eps) / 2
     o = vecmath.transform_points(object_from_world, origins)
     d = vecmath.transform_vectors(object_from_world, directions)
+    return surface_object(world_from_object, object_from_world, a, c, o, d, t)
+
+
+def surface_object(
+    world_from_object: NDArray,
+    object_from_world: NDArray,
+    a: NDArray,
+    c: NDArray,
+    o: NDArray,
+    d: NDArray,
+    t: NDArray,
+) -> Surface:
+    """:func:`surface` given the rays in the solids' frames, ``o``, ``d (3, N)``."""
+    dtype = t.dtype
+    u = float(np.finfo(dtype).eps) / 2
     p_obj = o + t * d
     g, scale, lg = log_gradient(p_obj, a, c)
     p_obj *= np.exp(-lg)  # onto G = 1; the gradient's direction is the same there

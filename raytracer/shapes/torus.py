@@ -101,30 +101,20 @@ class TorusKernel(AffineKernel):
     # The quartic keeps about twenty (4, M) temporaries alive: smaller chunks than
     # the spheres' keep them in cache.
     chunk_elements: ClassVar[int] = 1 << 14
+    # The quartic is solved in float64 whatever the world's dtype (torus_kernel).
+    precision: ClassVar[type] = np.float64
 
-    def intersect(self, object_from_world, columns, origins, directions, t_min, t_max):
+    def intersect(self, rays, columns, t_min, t_max):
         """Hit distances (:func:`.torus_kernel.intersect`)."""
-        return torus_kernel.intersect(
-            object_from_world,
-            columns["major"],
-            columns["minor"],
-            origins,
-            directions,
-            t_min,
-            t_max,
-        )
+        major, minor = columns["major"], columns["minor"]
+        return torus_kernel.intersect_object(rays.o, rays.d, major, minor, t_min, t_max, rays.dtype)
 
-    def surface(self, world_from_object, object_from_world, columns, origins, directions, t):
+    def surface(self, rays, world_from_object, columns, t):
         """Hit points, normals and bands (:func:`.torus_kernel.surface`)."""
-        return torus_kernel.surface(
-            world_from_object,
-            object_from_world,
-            columns["major"],
-            columns["minor"],
-            origins,
-            directions,
-            t,
-        )
+        o, d = np.stack(rays.o), np.stack(rays.d)
+        major, minor, inverse = columns["major"], columns["minor"], rays.object_from_world
+        dtype = np.result_type(rays.dtype, t)
+        return torus_kernel.surface_object(world_from_object, inverse, major, minor, o, d, t, dtype)
 
     def bounds(self, world_from_object, columns):
         """Tight boxes (:func:`torus_bounds`)."""

@@ -185,10 +185,18 @@ def intersect(
     """
     out_dtype = np.result_type(origins, directions)
     m = np.asarray(object_from_world, dtype=np.float64)
-    major = np.asarray(major, dtype=np.float64)
-    minor = np.asarray(minor, dtype=np.float64)
     o = vecmath.affine_rows(m, np.asarray(origins, dtype=np.float64), translate=True)
     d = vecmath.affine_rows(m, np.asarray(directions, dtype=np.float64), translate=False)
+    return intersect_object(o, d, major, minor, t_min, t_max, out_dtype)
+
+
+def intersect_object(o, d, major, minor, t_min, t_max, out_dtype) -> NDArray:
+    """:func:`intersect` on float64 rays already in the tori's frames: three rows each.
+
+    ``out_dtype`` is the world rays' dtype, that of the distances returned.
+    """
+    major = np.asarray(major, dtype=np.float64)
+    minor = np.asarray(minor, dtype=np.float64)
     t_min = np.asarray(t_min, dtype=np.float64)
     t_max = np.asarray(t_max, dtype=np.float64)
 
@@ -317,12 +325,21 @@ def surface(
     ``t_foot + y / |d'|`` and ``f``: ``gamma_32`` object units), twice over.
     """
     dtype = np.result_type(origins, directions, t)
+    ofw = np.asarray(object_from_world, dtype=np.float64)
+    o = vecmath.transform_points(ofw, np.asarray(origins, dtype=np.float64))
+    d = vecmath.transform_vectors(ofw, np.asarray(directions, dtype=np.float64))
+    return surface_object(world_from_object, ofw, major, minor, o, d, t, dtype)
+
+
+def surface_object(world_from_object, object_from_world, major, minor, o, d, t, dtype) -> Surface:
+    """:func:`surface` given float64 rays in the tori's frames, ``o``, ``d (3, N)``.
+
+    ``dtype`` is the world rays' dtype, that of the surface returned.
+    """
     wfo = np.asarray(world_from_object, dtype=np.float64)
     ofw = np.asarray(object_from_world, dtype=np.float64)
     major = np.asarray(major, dtype=np.float64)
     minor = np.asarray(minor, dtype=np.float64)
-    o = vecmath.transform_points(ofw, np.asarray(origins, dtype=np.float64))
-    d = vecmath.transform_vectors(ofw, np.asarray(directions, dtype=np.float64))
     p = o + np.asarray(t, dtype=np.float64) * d
 
     # Re-project onto the tube (or the lemon) around the nearest core point.
