@@ -7,7 +7,10 @@ agrees with the reference tracer, without a line of ``raytracer/`` knowing it ex
 The README's "Adding a primitive" section walks through the same code.
 
 The disc is the unit disc ``x^2 + z^2 <= 1`` in the object's x-z plane (normal +y),
-scaled by ``(radius r)`` and placed by the instance matrix like a sphere.
+scaled by ``(radius r)`` and placed by the instance matrix like a sphere: a solid under
+affine maps, so it is written on the affine base (:mod:`raytracer.shapes.affine`), which
+reads its command, collects its instances, maps the rays into its frame and supplies the
+ShapeSet and the Shape; the kind gives its sub-commands, its range check and its kernel.
 """
 
 from __future__ import annotations
@@ -26,9 +29,9 @@ from numpy.typing import NDArray
 import raytracer
 from raytracer.core.errors import Location, SceneError
 from raytracer.scene import parse_scene
-from raytracer.scene.syntax import MATERIAL, Arity
 from raytracer.shapes import registry
-from raytracer.shapes.base import Shape, ShapeSet, Surface, box_spheres, cast_floats
+from raytracer.shapes.affine import AffineKernel, AffineKind, AffineSet, Given, Param, shape_kind
+from raytracer.shapes.base import Shape, ShapeSet, Surface
 from raytracer.world.model import flatten
 
 # ---------------------------------------------------------------------------------------
@@ -45,47 +48,15 @@ class DiscDefinition:
     where: Location
 
 
-def read_disc(reader, node, name: str) -> DiscDefinition:
-    subs = reader.subcommands(node.items[2:], "Disc", {"radius": Arity("r", 1, 1), **MATERIAL})
-    radius = float(subs["radius"].values[0]) if "radius" in subs else 1.0
-    if not radius > 0:
-        raise SceneError("a disc's radius must be positive", subs["radius"].where)
-    material = reader.material_ref(subs, "disc", name, node)
-    return DiscDefinition(name, radius, material, node.open)
+def check_disc(given: Given) -> dict:
+    """The range check of ``(Disc ...)``'s values (read by the affine base)."""
+    if not given.values["radius"] > 0:
+        raise SceneError("a disc's radius must be positive", given.where("radius"))
+    return {"radius": given.values["radius"]}
 
 
 # ---------------------------------------------------------------------------------------
-# The world's arrays (ShapeSet) and the form rays use (Shape)
-
-
-@dataclass(frozen=True)
-class DiscSet:
-    """Every disc instance: the unit disc under ``(D, 3, 4)`` affine maps."""
-
-    world_from_object: NDArray
-    object_from_world: NDArray
-    material: NDArray
-    kind: ClassVar[str] = "disc"
-
-    @property
-    def count(self) -> int:
-        return len(self.material)
-
-    def astype(self, dtype) -> DiscSet:
-        return cast_floats(self, dtype)
-
-    def extent(self) -> float:
-        lo, hi = disc_bounds(self.world_from_object)
-        return float(max(np.abs(lo).max(), np.abs(hi).max()))
-
-    def smallest_feature(self) -> float:
-        # The shorter semi-axis of the ellipse the unit disc maps to.
-        in_plane = self.world_from_object[:, :, [0, 2]]
-        return float(np.linalg.svd(in_plane, compute_uv=False)[:, -1].min())
-
-    def shapes(self, first_id: int) -> list[Shape]:
-        ids = first_id + np.arange(self.count)
-        return [Discs(ids, self.material, self.world_from_object, self.object_from_world)]
+# The kernel (object space), the world's arrays (an AffineSet) and the placement
 
 
 def disc_bounds(world: NDArray) -> tuple[NDArray, NDArray]:
@@ -94,85 +65,62 @@ def disc_bounds(world: NDArray) -> tuple[NDArray, NDArray]:
     return world[:, :, 3] - half, world[:, :, 3] + half
 
 
-def _row(m: NDArray, i: int, v: NDArray, translate: bool) -> NDArray:
-    """Row ``i`` of affine maps ``m (..., 3, 4)`` applied to component-major vectors ``v``."""
-    out = m[..., i, 0] * v[0] + m[..., i, 1] * v[1] + m[..., i, 2] * v[2]
-    return out + m[..., i, 3] if translate else out
+class DiscKernel(AffineKernel):
+    """The unit disc ``x^2 + z^2 <= 1``, ``y = 0``; rays come mapped into its frame."""
 
-
-@dataclass(frozen=True)
-class Discs:
-    ids: NDArray
-    material: NDArray
-    world: NDArray  # (P, 3, 4) world_from_object
-    inverse: NDArray  # (P, 3, 4) object_from_world
-    chunk_elements: ClassVar[int] = 1 << 14
-    exact_spheres: ClassVar[bool] = False
-    convex: ClassVar[bool] = True
-
-    def bounds(self) -> tuple[NDArray, NDArray]:
-        return disc_bounds(self.world)
-
-    def bounding_spheres(self) -> tuple[NDArray, NDArray]:
-        return box_spheres(*self.bounds())
-
-    @staticmethod
-    def _intersect(m: NDArray, origins, directions, t_min, t_max) -> NDArray:
+    def intersect(self, rays, columns, t_min, t_max) -> NDArray:
         # In the disc's frame the plane is y = 0; the local direction is not unit, so
         # t stays the world distance.
+        o, d = rays.o, rays.d
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = -_row(m, 1, origins, True) / _row(m, 1, directions, False)
-            x = _row(m, 0, origins, True) + t * _row(m, 0, directions, False)
-            z = _row(m, 2, origins, True) + t * _row(m, 2, directions, False)
+            t = -o[1] / d[1]
+            x = o[0] + t * d[0]
+            z = o[2] + t * d[2]
             hit = (x * x + z * z <= 1.0) & (t > t_min) & (t < t_max)
         return np.where(hit, t, np.inf)
 
-    def intersect_all(self, origins, directions, t_min, t_max) -> NDArray:
-        return self._intersect(self.inverse[:, None], origins, directions, t_min, t_max)
-
-    def intersect_pairs(self, prims, origins, directions, t_min, t_max) -> NDArray:
-        return self._intersect(self.inverse[prims], origins, directions, t_min, t_max)
-
-    def surface(self, prims, origins, directions, t) -> Surface:
-        point = origins + t * directions
+    def surface(self, rays, world_from_object, columns, t) -> Surface:
+        point = rays.origins + t * rays.directions
         # The normal is a covector: the object's +y through the inverse transpose,
         # which is row 1 of the inverse's linear part.
-        normal = self.inverse[prims, 1, :3].T.copy()
+        normal = rays.object_from_world[:, 1, :3].T.copy()
         normal /= np.linalg.norm(normal, axis=0)
         # A generous bound on the point's rounding error along the normal: a few
         # dozen roundings of the largest coordinate in play.
         eps = np.finfo(point.dtype).eps
-        scale = np.abs(point).max(axis=0) + np.abs(self.world[prims, :, 3]).max(axis=1)
+        scale = np.abs(point).max(axis=0) + np.abs(world_from_object[:, :, 3]).max(axis=1)
         return Surface(point=point, normal=normal, band=64 * eps * scale)
 
-    def select(self, which: NDArray) -> Discs:
-        return Discs(self.ids[which], self.material[which], self.world[which], self.inverse[which])
+    def bounds(self, world_from_object, columns) -> tuple[NDArray, NDArray]:
+        return disc_bounds(world_from_object)
 
 
-class DiscCollector:
-    def __init__(self, options: registry.FlattenOptions) -> None:
-        self.maps: list[NDArray] = []
-        self.material: list[int] = []
+@dataclass(frozen=True)
+class DiscSet(AffineSet):
+    """Every disc instance: the unit disc under ``(D, 3, 4)`` affine maps."""
 
-    def add(self, definition: DiscDefinition, matrix, material: int, instance) -> None:
-        self.maps.append(matrix[:3] @ np.diag([definition.radius] * 3 + [1.0]))
-        self.material.append(material)
+    kind: ClassVar[str] = "disc"
+    kernel: ClassVar[AffineKernel] = DiscKernel()
 
-    def finish(self) -> DiscSet:
-        world = np.array(self.maps).reshape(-1, 3, 4)
-        full = np.concatenate([world, np.tile([0.0, 0.0, 0.0, 1.0], (len(world), 1, 1))], axis=1)
-        inverse = np.linalg.inv(full)[:, :3] if len(world) else world.copy()
-        return DiscSet(world, inverse, np.array(self.material, dtype=np.intp))
+    def smallest_feature(self) -> float:
+        # The shorter semi-axis of the ellipse the unit disc maps to.
+        in_plane = self.world_from_object[:, :, [0, 2]]
+        return float(np.linalg.svd(in_plane, compute_uv=False)[:, -1].min())
 
 
-DISC = registry.ShapeKind(
+DISC_KIND = AffineKind(
     name="disc",
     command="Disc",
-    definition=DiscDefinition,
-    read=read_disc,
-    collector=DiscCollector,
     noun="a disc",
+    definition=DiscDefinition,
+    params={"radius": Param("r", 1.0)},
+    check=check_disc,
+    set_type=DiscSet,
+    prepare=lambda definition: (np.diag([definition.radius] * 3 + [1.0]), {}),
 )
+DISC = shape_kind(DISC_KIND)  # registered by the fixture below, not on import
+read_disc = DISC.read
+DiscCollector = DISC.collector
 
 
 # ---------------------------------------------------------------------------------------

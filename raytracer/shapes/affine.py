@@ -55,6 +55,7 @@ __all__ = [
     "Param",
     "column",
     "register",
+    "shape_kind",
 ]
 
 Columns = Mapping[str, NDArray]
@@ -540,18 +541,21 @@ class AffineCollector:
         return self.kind.set_type(world, inverse, material, **columns)
 
 
-def register(kind: AffineKind) -> registry.ShapeKind:
-    """Register an affine kind with the shape registry; returns its :class:`ShapeKind`."""
+def shape_kind(kind: AffineKind) -> registry.ShapeKind:
+    """The registry's :class:`~raytracer.shapes.registry.ShapeKind` of an affine kind."""
     if kind.set_type.kind != kind.name:
         raise ValueError(f"{kind.set_type.__name__}.kind is not {kind.name!r}")
-    return registry.register(
-        registry.ShapeKind(
-            name=kind.name,
-            command=kind.command,
-            definition=kind.definition,
-            read=kind.read,
-            collector=partial(AffineCollector, kind),
-            noun=kind.noun,
-            order=kind.order,
-        )
+    return registry.ShapeKind(
+        name=kind.name,
+        command=kind.command,
+        definition=kind.definition,
+        read=kind.read,
+        collector=partial(AffineCollector, kind),
+        noun=kind.noun,
+        order=kind.order,
     )
+
+
+def register(kind: AffineKind) -> registry.ShapeKind:
+    """Register an affine kind with the shape registry; returns its :class:`ShapeKind`."""
+    return registry.register(shape_kind(kind))
