@@ -4,9 +4,9 @@
   (:class:`~raytracer.shapes.base.ShapeSet` for the world's arrays,
   :class:`~raytracer.shapes.base.Shape` for ray queries);
 * :mod:`~raytracer.shapes.registry`: how a kind joins the scene format and the
-  world, and where each kind's ids come (its ``order``); the kinds the scene model
-  defines register below, the others when a scene first uses their command, found
-  by the registry's naming rule (``Torus`` in :mod:`raytracer.shapes.torus`);
+  world, and where each kind's ids come (its ``order``); no kind is imported here:
+  each registers when a scene first uses its command, found by the registry's
+  naming rule (``Torus`` in :mod:`raytracer.shapes.torus`);
 * :mod:`~raytracer.shapes.affine`: the base of the kinds that are a canonical solid
   under an affine map: it reads their commands, collects their instances, keeps
   their arrays and maps, and hands their kernels the rays;
@@ -21,9 +21,7 @@
   each with its kernel in a ``*_kernel`` module.
 """
 
-from raytracer.shapes import registry  # isort: skip
-from raytracer.shapes import sphere_set  # isort: skip
-from raytracer.shapes import mesh_set  # isort: skip
+from raytracer.shapes import registry
 from raytracer.shapes.base import Shape, ShapeSet, Surface
 
-__all__ = ["Shape", "ShapeSet", "Surface", "mesh_set", "registry", "sphere_set"]
+__all__ = ["Shape", "ShapeSet", "Surface", "registry"]

@@ -14,13 +14,15 @@ A kind is registered once, with :func:`register`, as a :class:`ShapeKind`:
   section 9); a kind registered from outside the package takes
   :data:`PLUGIN_ORDER` unless it says otherwise.
 
-No list here names the kinds. Spheres and meshes, whose definitions the scene
-model holds, register when :mod:`raytracer.shapes` is imported; every other
-built-in kind is found the first time a scene uses its command, by a naming
-rule: the command ``Torus`` is looked for in the module
-``raytracer.shapes.torus`` (the command in lower case), which registers it on
-import (:func:`for_command`). So a render imports only the kinds its scene
-uses, and a new built-in kind is one module named after its command. Nothing
+No list here names the kinds or their order. A built-in kind is found the first
+time a scene uses its command, by a naming rule: the command ``Torus`` is looked
+for in the module ``raytracer.shapes.torus`` (the command in lower case), which
+registers it on import (:func:`for_command`). So a render imports only the kinds
+its scene uses, and a new built-in kind is one module named after its command.
+The two exceptions are the format's first commands, ``Sphere`` and ``Include``,
+whose definitions the scene model itself holds (``model.Sphere``,
+``model.Mesh``, which a scene built in code may use without any command): their
+modules, :data:`MODEL_KINDS`, are imported before the registry answers. Nothing
 else in the renderer needs to know a kind exists: a plugin kind defined
 outside ``raytracer/`` renders, casts shadows and is accelerated like the
 built-in ones (``tests/test_plugin_shape.py`` shows one).
@@ -29,8 +31,6 @@ built-in ones (``tests/test_plugin_shape.py`` shows one).
 from __future__ import annotations
 
 import importlib
-import importlib.util
-import pkgutil
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -48,6 +48,9 @@ RESERVED_COMMANDS = frozenset({"Material", "Light", "Camera", "G", "Render"})
 PLUGIN_ORDER = 100
 # Where the naming rule looks for a command's kind: ``<PACKAGE>.<command lower>``.
 PACKAGE = "raytracer.shapes"
+# The kinds of the scene model's own definitions (Sphere, Mesh), imported on the
+# registry's first answer rather than at start-up.
+MODEL_KINDS = ("raytracer.shapes.sphere_set", "raytracer.shapes.mesh_set")
 
 
 @dataclass(frozen=True)
@@ -139,7 +142,9 @@ def unregister(name: str) -> None:
 
 def kinds() -> tuple[ShapeKind, ...]:
     """Every registered kind, by ``order`` (then in registration order)."""
-    importlib.import_module(PACKAGE)  # registers the kinds the scene model defines
+    for module in MODEL_KINDS:
+        if module not in sys.modules:
+            importlib.import_module(module)
     return tuple(sorted(_KINDS.values(), key=lambda k: k.order))
 
 
@@ -153,6 +158,8 @@ def for_command(command: str) -> ShapeKind | None:
     kind = next((k for k in kinds() if k.command == command), None)
     if kind is not None or not command.isidentifier():
         return kind
+    import importlib.util  # on first use: start-up does not need it
+
     module = f"{PACKAGE}.{command.lower()}"
     if module in sys.modules or importlib.util.find_spec(module) is None:
         return None
@@ -170,6 +177,8 @@ def load_all() -> tuple[ShapeKind, ...]:
 
     For an error message, a benchmark or a listing that wants every kind.
     """
+    import pkgutil  # on first use: start-up does not need it
+
     package = importlib.import_module(PACKAGE)
     for module in pkgutil.iter_modules(package.__path__):
         importlib.import_module(f"{PACKAGE}.{module.name}")
