@@ -12,7 +12,7 @@ definition's own frame). What they share lives here, once:
   and the kind's per-primitive values (:meth:`AffineKind.prepare`, worked out
   once per definition) and builds the kind's :class:`AffineSet`;
 * the world's arrays: :class:`AffineSet`, subclassed by each kind with its
-  per-primitive fields (declared once, with :func:`column`);
+  per-primitive fields (declared once, with :func:`column` metadata);
 * the form rays use: :class:`AffineShapes`, which keeps the maps component-major,
   ``(3, 4, P)``, so gathering those of N rays' primitives is twelve 1-D takes,
   and hands the kind's :class:`AffineKernel` the gathered maps and per-primitive
@@ -302,11 +302,11 @@ def column(*shape: int, dtype: DTypeLike = np.float64) -> dict[str, Any]:
 class AffineSet:
     """Every instance of one affine kind in a world; a kind subclasses it.
 
-    The subclass adds its per-primitive fields (each declared as ``field(metadata=column(...))``)
-    and sets ``kind``, ``kernel`` and (for a named class in reprs and tests)
-    ``shape_type``; it may override :meth:`columns` (the form its
-    kernel wants them in), :meth:`shapes` (to split its primitives) and
-    :meth:`smallest_feature`.
+    The subclass adds its per-primitive fields, each declared as
+    ``field(metadata=column(...))``, and sets ``kind``, ``kernel`` and (for a named
+    class in reprs and tests) ``shape_type``; it may override :meth:`columns` (the
+    form its kernel wants them in), :meth:`convexity`, :meth:`shapes` (to split its
+    primitives) and :meth:`smallest_feature`.
 
     Attributes
     ----------
