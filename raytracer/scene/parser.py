@@ -240,11 +240,10 @@ class CommandReader:
     A primitive kind's ``read(reader, node, name)`` (see
     :class:`raytracer.shapes.registry.ShapeKind`) uses these methods:
     :meth:`subcommands` to read its ``(key values...)`` lists against a table of
-    :class:`~raytracer.scene.syntax.Arity`, :meth:`material_ref` for its ``(material m)``
-    (the table :data:`~raytracer.scene.syntax.MATERIAL`), :meth:`file_name` and
-    :meth:`resolve` for a quoted file name, and :meth:`warn`. ``node.items`` are the
-    command's items (its keyword and name first), ``node.open`` and ``node.close``
-    its parentheses' locations.
+    :class:`Arity`, :meth:`material_ref` for its ``(material m)`` (the table
+    :data:`MATERIAL`), :meth:`file_name` and :meth:`resolve` for a quoted file
+    name, and :meth:`warn`. ``node.items`` are the command's items (its keyword
+    and name first), ``node.open`` and ``node.close`` its parentheses' locations.
     """
 
     def __init__(
