@@ -50,22 +50,10 @@ KNOWN_CYCLES: dict[tuple[str, ...], str] = {
         "raytracer.scene.materials",
         "raytracer.scene.parser",
     ): "the readers of commands and materials use the parser's reader toolkit",
-    ("raytracer.shapes.mesh_set", "raytracer.shapes.triangles"): "TriangleShapes lives"
-    " in mesh_set, away from TriangleSet",
-    (
-        "raytracer.shapes.axial",
-        "raytracer.shapes.cone",
-        "raytracer.shapes.cylinder",
-        "raytracer.shapes.lens",
-        "raytracer.shapes.quadric",
-        "raytracer.shapes.ranges",
-        "raytracer.shapes.superquadric",
-        "raytracer.shapes.torus",
-    ): "ranges.py checks the section 9 kinds' numbers in one place, and the kinds call it",
 }
 KNOWN_PRIVATE: dict[str, str] = {
-    "raytracer.scene.parser": "the reader toolkit (_ONE, _RGB, _List, _Item, _head, _noun,"
-    " _where, _STANFORD, _BERKELEY) has no public module yet",
+    "raytracer.scene.parser": "the dialect's key sets and two naming helpers (_head, _noun,"
+    " _STANFORD, _BERKELEY) the command readers share have no public module yet",
 }
 
 

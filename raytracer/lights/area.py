@@ -31,7 +31,7 @@ from raytracer.lights.base import (
     grid_offsets,
     rows,
 )
-from raytracer.scene.parser import Arity
+from raytracer.scene.syntax import Arity
 
 # The side of an area light that gives none (a student's default offset of 0.15).
 DEFAULT_SIZE = 0.3

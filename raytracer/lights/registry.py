@@ -32,7 +32,8 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from raytracer.lights.base import LightArrays
     from raytracer.scene.model import Instance, Light
-    from raytracer.scene.parser import Arity, CommandReader, Sub
+    from raytracer.scene.parser import CommandReader
+    from raytracer.scene.syntax import Arity, Sub
 
 DIALECTS = ("stanford", "berkeley")
 

@@ -20,7 +20,7 @@ from raytracer.core import vecmath
 from raytracer.core.errors import SceneError
 from raytracer.lights import point, registry
 from raytracer.lights.base import LightArrays, LightSample, aim, rows
-from raytracer.scene.parser import Arity
+from raytracer.scene.syntax import Arity
 
 KEYS = {
     # The cone exponent (docs/contract.md section 10); a student's

@@ -58,6 +58,10 @@ class Sphere:
     material: str
     where: Location
 
+    def thinnest(self) -> float:
+        """The smallest extent of the solid in its own space: its radius."""
+        return float(self.radius)
+
 
 @dataclass(frozen=True, slots=True)
 class Mesh:

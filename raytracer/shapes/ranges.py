@@ -9,9 +9,10 @@ are still far from overflow and the shape is already a box to within a millionth
 of its size. Each check raises a :class:`~raytracer.core.errors.SceneError` at the
 number's ``file:line:col``.
 
-:func:`thinnest` gives the smallest object-space extent of a definition, which
-the flattener multiplies by the smallest stretch of an instance's transform to
-check the placed primitive against the same bound.
+:func:`thinnest` gives the smallest object-space extent of a definition (each
+kind's definition says it), which the flattener multiplies by the smallest
+stretch of an instance's transform to check the placed primitive against the
+same bound.
 
 Examples
 --------
@@ -60,32 +61,9 @@ def check_length(value: float, what: str, where: Location | None) -> None:
 def thinnest(definition: Any) -> float | None:
     """The smallest object-space extent of a primitive's definition (None: not known).
 
-    Spheres: the radius; lenses: the width (at most twice the radius); cylinders
-    and cones: the smaller of radius and height; tori: the tube's radius;
-    superquadrics: 1 (the unit solid); quadrics: the shortest side of their box.
-    Meshes and plug-in kinds: None (their size is their vertices').
+    A kind's definition says it with a ``thinnest()`` method (a sphere: its radius;
+    a cylinder: the smaller of radius and height; ...); meshes and plug-in kinds
+    without one: None (their size is their vertices').
     """
-    import math
-
-    from raytracer.scene import model
-    from raytracer.shapes.cone import Cone
-    from raytracer.shapes.cylinder import Cylinder
-    from raytracer.shapes.lens import Lens
-    from raytracer.shapes.quadric import Quadric
-    from raytracer.shapes.superquadric import SuperquadricDefinition
-    from raytracer.shapes.torus import Torus
-
-    if isinstance(definition, model.Sphere):
-        return float(definition.radius)
-    if isinstance(definition, Lens):
-        return float(definition.width)
-    if isinstance(definition, Cylinder | Cone):
-        return min(float(definition.radius), math.dist(definition.bottom, definition.top))
-    if isinstance(definition, Torus):
-        return float(definition.minor)
-    if isinstance(definition, SuperquadricDefinition):
-        return 1.0
-    if isinstance(definition, Quadric):
-        lo, hi = definition.bounds[:3], definition.bounds[3:]
-        return float(min(b - a for a, b in zip(lo, hi, strict=True)))
-    return None
+    method = getattr(definition, "thinnest", None)
+    return None if method is None else float(method())
