@@ -37,6 +37,7 @@ import math
 import pickle
 import queue
 import signal
+import sys
 import threading
 import time
 import uuid
@@ -112,7 +113,7 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
     cluster = None
     address = str(scheduler)
     if address == "local":
-        with _sigint_ignored():
+        with signals_deferred():
             cluster = distributed.LocalCluster(
                 n_workers=int(workers),
                 threads_per_worker=1,
@@ -121,7 +122,7 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
                 dashboard_address=":0",
                 silence_logs=logging.ERROR,
             )
-        client = distributed.Client(cluster, timeout=timeout)
+            client = distributed.Client(cluster, timeout=timeout)
     else:
         # The address's form and a bounded handshake first (raytracer/cluster_address.py):
         # Dask's client may wait forever on a silent server, or allocate what garbage asks.
@@ -153,27 +154,60 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
             ) from None
         yield client
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with signals_deferred():  # a second Ctrl-C must not stop the workers' shutdown
+            # A local scheduler logs, with a traceback, each message it can no longer
+            # send to the client it is closing with: noise at the end of a stopped run.
+            quiet = cluster is not None and sys.exc_info()[0] is not None
+            if quiet:
+                logging.disable(logging.CRITICAL)
+            try:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+            finally:
+                if quiet:
+                    logging.disable(logging.NOTSET)
 
 
 @contextmanager
-def _sigint_ignored():
-    """Ignore SIGINT while worker processes start, so that they inherit "ignore".
+def signals_deferred():
+    """Hold SIGINT, SIGTERM and SIGALRM while a local cluster starts or stops; then act on them.
 
-    Ctrl-C in a terminal signals the whole process group. The local cluster's
-    workers should not each die with a traceback: this process alone takes the
-    KeyboardInterrupt, cancels the tasks and closes the cluster.
+    Dask's ``LocalCluster`` cannot be stopped half-started (a signal raised inside
+    it ends in Dask's own ``AssertionError: Status.init`` and can leave a worker
+    behind), so a signal that comes meanwhile is kept and raised again, to this
+    process's own handler, once the block is done. SIGINT is also blocked, not
+    just caught: the worker processes started meanwhile inherit the blocked
+    mask, so a Ctrl-C in a terminal (which reaches the whole process group)
+    leaves them to this process, which cancels the tasks and closes the cluster.
+    SIGTERM keeps its default in them (a caught signal is reset when a process
+    is started), so that Dask can still stop them.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    caught: list[int] = []
+
+    def defer(signum: int, frame) -> None:
+        caught.append(signum)
+
+    wanted = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
+    previous = {s: signal.getsignal(s) for s in wanted}
+    for s in wanted:
+        if previous[s] is not signal.SIG_IGN:
+            signal.signal(s, defer)
+    masked = hasattr(signal, "pthread_sigmask")
+    if masked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if masked:  # a SIGINT that came meanwhile reaches defer() here
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+    if caught:
+        signal.raise_signal(caught[0])  # now to the handler it was meant for
 
 
 def scatter(client, data: Any, *, attempts: int = 5, timeout: float | None = None):

@@ -11,6 +11,7 @@ file is made in the test's own folder.
 import io
 import os
 import resource
+import signal
 import struct
 import subprocess
 import sys
@@ -21,7 +22,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_hostile import SCENE, assert_clean, assert_error, leftovers, write
+from test_hostile import (
+    SCENE,
+    SLOW_SCENE,
+    alive,
+    assert_clean,
+    assert_error,
+    children_of,
+    leftovers,
+    write,
+)
 
 from raytracer import textures
 from raytracer.errors import Location, SceneError
@@ -536,3 +546,42 @@ def test_the_cli_says_not_a_dask_scheduler_for_an_http_server(tmp_path, server):
     done = run(scene, tmp_path / "o.png", "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet")
     assert_error(done, starts=f"raytracer: tcp://127.0.0.1:{port} is not a Dask scheduler")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+# --------------------------------------------------------------------------------------
+# Signals during --scheduler local: at start-up (the cluster half started) and while
+# rendering, one line, 130 or 143, nothing written, no process left
+
+
+@pytest.mark.slow
+@pytest.mark.cluster
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay", [2.0, 6.0, 12.0])
+def test_a_signal_stops_a_local_cluster_render_cleanly(tmp_path, signum, delay):
+    pytest.importorskip("distributed")
+    scene = write(tmp_path / "slow.scd", SLOW_SCENE)
+    out = tmp_path / "out.png"
+    out.write_bytes(b"the previous render")
+    args = ("--size", "1600x1600", "--spp", "16", "--depth", "6", "--workers", "2", "--quiet")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "raytracer", scene, out, *args, "--scheduler", "local"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    family = children_of(proc.pid)
+    family |= {grandchild for child in family for grandchild in children_of(child)}
+    proc.send_signal(signum)
+    try:
+        _, stderr = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert proc.returncode == 128 + signum, stderr
+    assert stderr == "raytracer: interrupted; no image written\n", stderr
+    assert out.read_bytes() == b"the previous render" and leftovers(tmp_path) == []
+    deadline = time.monotonic() + 10  # the workers' own shutdown, after the parent's
+    while alive(family) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert alive(family) == set()
