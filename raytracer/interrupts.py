@@ -191,9 +191,9 @@ def _is_command_line() -> bool:
         if arg in ("-X", "-W"):  # the interpreter's options that take a value
             next(args, None)
         elif arg == "-m":
-            return next(args, None) == "raytracer"
+            return next(args, None) in ("raytracer", "raytracer.study")
         elif arg.startswith("-m"):
-            return arg == "-mraytracer"
+            return arg in ("-mraytracer", "-mraytracer.study")
         elif arg.startswith("-c"):
             return False
         elif not arg.startswith("-"):

@@ -585,3 +585,59 @@ def test_a_signal_stops_a_local_cluster_render_cleanly(tmp_path, signum, delay):
     while alive(family) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert alive(family) == set()
+
+
+# --------------------------------------------------------------------------------------
+# The study: the same checks, limits and signal handling as the renderer
+
+
+def study(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """``python -m raytracer.study ARGS`` in at most 3 GB of address space."""
+    return subprocess.run(
+        [sys.executable, "-m", "raytracer.study", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        preexec_fn=_limit_memory,
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "status", "message"),
+    [
+        (("--size", "100000x100000"), 2, "argument --size: a 100000x100000 image needs 224 GiB"),
+        (("--size", f"{10**30}x2"), 2, "argument --size: expected sides of 1 to 1,000,000"),
+        (("--repeat", "0"), 2, "argument --repeat: expected 1 to 1,000 renders"),
+        (("--size", "9000x9000"), 1, "settings at 9000x9000 keeps"),
+    ],
+)
+def test_the_study_checks_its_size_before_any_render(tmp_path, extra, status, message):
+    from raytracer.limits import physical_memory
+
+    if status == 1 and (physical_memory() or 0) > 60 * 2**30:
+        pytest.skip("this machine holds a 9000x9000 study")
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = study(scene, "--out", tmp_path / "st", "--quiet", *extra, timeout=60)
+    assert_error(done, status=status, has=message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]  # no folder left behind
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay", [0.2, 3.0])
+def test_a_signal_stops_the_study_in_one_line(tmp_path, signum, delay):
+    scene = write(tmp_path / "slow.scd", SLOW_SCENE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "raytracer.study", scene, "--out", tmp_path / "st", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, stderr
+    assert stderr.count("\n") == 1 and "interrupted" in stderr, stderr
+    assert_clean(stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.scd"]

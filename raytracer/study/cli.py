@@ -9,10 +9,10 @@ status 1, like ``python -m raytracer``.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
+from raytracer import interrupts, options
 from raytracer.cluster import ClusterError
 from raytracer.errors import SceneError
 from raytracer.study.report import summarize, write_outputs
@@ -22,26 +22,9 @@ from raytracer.study.sweep import BASELINE, REFERENCE
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
 
 
-def _size(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if not match or min(int(match[1]), int(match[2])) < 1:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 128x128, got '{text}'")
-    return int(match[1]), int(match[2])
-
-
-def _positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m raytracer.study``."""
-    p = argparse.ArgumentParser(
+    p = options.Parser(
         prog="python -m raytracer.study",
         description="Measure what accuracy costs in time: render a scene across samples per "
         "pixel, bounce depth, precision, jitter, BVH and, where the scene has an area light, "
@@ -63,14 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--size",
-        type=_size,
+        type=options.size,
         default=None,
         metavar="WxH",
         help="image size in pixels (default: 128x128; 32x32 with --quick)",
     )
     p.add_argument(
         "--repeat",
-        type=_positive,
+        type=options.whole(1, 1000, "renders"),
         default=None,
         metavar="R",
         help="renders per setting; the median time is reported (default: 3; 1 with --quick)",
@@ -91,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--workers",
-        type=_positive,
+        type=options.whole(1, None, "worker processes"),
         default=1,
         metavar="N",
         help="worker processes per render (default: 1, so that every setting is timed on one "
@@ -114,9 +97,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the study from the command line; returns the exit status."""
+    """Run the study from the command line; returns the exit status.
+
+    As for ``python -m raytracer``: SIGINT and SIGTERM print one line and return
+    130 or 143, and a study that is stopped or fails writes nothing (a folder
+    ``--out`` made for it is removed again).
+    """
     args = build_parser().parse_args(argv)
     out = args.out if args.out is not None else Path(f"study-{args.scene.stem}")
+    made = not out.exists()
+    try:
+        with interrupts.handling():
+            return _run(args, out)
+    except interrupts.Interrupted as e:
+        print("raytracer.study: interrupted; nothing written", file=sys.stderr)
+        status = e.status
+    except KeyboardInterrupt:
+        print("raytracer.study: interrupted; nothing written", file=sys.stderr)
+        status = EXIT_INTERRUPTED
+    finally:
+        if made and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+    return status
+
+
+def _run(args: argparse.Namespace, out: Path) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)  # fail before the work, not after it
         study = run_study_full(
@@ -131,14 +136,16 @@ def main(argv: list[str] | None = None) -> int:
         )
         for caught in study.warnings:
             print(f"warning: {caught.message}", file=sys.stderr)
-        written = write_outputs(study, out)
+        with interrupts.held():  # the outputs whole; after them a signal is too late
+            written = write_outputs(study, out)
+            interrupts.ignore_from_now()
     except SceneError as e:
         print(str(e), file=sys.stderr)
         return EXIT_ERROR
-    except KeyboardInterrupt:
-        print("raytracer.study: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except (OSError, ValueError, MemoryError, ClusterError) as e:
+    except MemoryError:
+        print("raytracer.study: out of memory; try a smaller --size", file=sys.stderr)
+        return EXIT_ERROR
+    except (OSError, ValueError, ClusterError) as e:
         print(f"raytracer.study: {e}", file=sys.stderr)
         return EXIT_ERROR
     print(summarize(study), end="")

@@ -267,6 +267,39 @@ def run_study(
     return study.rows
 
 
+def check_study_memory(size: tuple[int, int], settings: int) -> None:
+    """Refuse, before any render, a study whose images would not fit in memory.
+
+    Every setting's image is kept until the metrics are done, with the reference
+    and a render in progress: ``settings + 2`` images of 24 bytes a pixel.
+
+    Raises
+    ------
+    ValueError
+        Naming the memory they would need and ``--size``.
+
+    Examples
+    --------
+    >>> check_study_memory((128, 128), 20)
+    """
+    from raytracer.limits import (
+        BYTES_PER_PIXEL,
+        IMAGE_MEMORY_SHARE,
+        human_bytes,
+        physical_memory,
+    )
+
+    width, height = size
+    need = (settings + 2) * BYTES_PER_PIXEL * width * height
+    memory = physical_memory()
+    if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
+        raise ValueError(
+            f"a study of {settings} settings at {width}x{height} keeps {settings + 2} images"
+            f" ({BYTES_PER_PIXEL} bytes a pixel): {human_bytes(need)}, more than half of this"
+            f" machine's {human_bytes(memory)} of memory; choose a smaller --size"
+        )
+
+
 def run_study_full(
     scene: Scene | World | str | Path,
     *,
@@ -311,6 +344,7 @@ def run_study_full(
         points = (grid_points if grid else sweep)(quick=quick, area_lights=area_lights > 0)
         # The baseline is in every knob's sweep: render each distinct setting once.
         settings = list(dict.fromkeys(setting for _, setting in points))
+        check_study_memory(size, len(settings))
         if scheduler is None:
             ref_setting, ref_image, ref_seconds, ref_rays = _reference(
                 world, reference, quick=quick, size=size, workers=workers
