@@ -202,23 +202,32 @@ def _is_command_line() -> bool:
     return False
 
 
+# What _quit prints: the study says it in its own name.
+_quit_message = {"text": INTERRUPTED_MESSAGE}
+
+
 def _quit(signum: int, frame) -> None:
-    os.write(2, (INTERRUPTED_MESSAGE + "\n").encode())
+    os.write(2, (_quit_message["text"] + "\n").encode())
     os._exit(128 + signum)
 
 
 def quiet_start() -> None:
     """When this process is the command line, let a signal during its imports exit quietly.
 
-    ``python -m raytracer`` imports NumPy and the whole package before the
-    command line's ``main`` can set up its handlers; a Ctrl-C in those first
-    quarter seconds would otherwise print a ``KeyboardInterrupt`` traceback from
-    inside an import and die of the signal. Until :func:`handling` takes over,
-    SIGINT and SIGTERM print the one line and exit with 128 + the signal. Does
-    nothing in any other program that imports the package.
+    ``python -m raytracer`` (and ``python -m raytracer.study``) imports NumPy and
+    the whole package before the command line's ``main`` can set up its
+    handlers; a Ctrl-C in those first quarter seconds would otherwise print a
+    ``KeyboardInterrupt`` traceback from inside an import and die of the signal.
+    Until :func:`handling` takes over, SIGINT and SIGTERM print the one line and
+    exit with 128 + the signal. Does nothing in any other program that imports
+    the package.
     """
     if threading.current_thread() is not threading.main_thread() or not _is_command_line():
         return
+    if "raytracer.study" in getattr(sys, "orig_argv", ()) or "-mraytracer.study" in getattr(
+        sys, "orig_argv", ()
+    ):
+        _quit_message["text"] = "raytracer.study: interrupted; nothing written"
     for s in STOPPING:
         if signal.getsignal(s) in (signal.default_int_handler, signal.SIG_DFL):
             signal.signal(s, _quit)

@@ -69,7 +69,8 @@ def test_held_signals_arrive_after_the_block():
         (["python", "-X", "importtime", "-m", "raytracer", "s.scd"], True),
         (["python", "-mraytracer"], True),
         (["/venv/bin/python", "/venv/bin/raytracer", "s.scd", "o.png"], True),
-        (["python", "-m", "raytracer.study"], False),
+        (["python", "-m", "raytracer.study"], True),  # the study's command line too
+        (["python", "-m", "raytracer.other"], False),
         (["python", "-m", "pytest"], False),
         (["python", "-c", "import raytracer"], False),
         (["python", "notebook.py"], False),

@@ -483,8 +483,8 @@ def test_include_missing_string():
 
 
 def test_include_with_an_unusable_file_name():
-    name = "x" * 5000  # too long for any file system: not found, not an OSError
-    assert_error(MAT + f'(Include mesh "{name}" (material m))', "mesh file 'xxx", 2, 15)
+    name = "x" * 5000  # too long for any file system: said so, shortened, not an OSError
+    assert_error(MAT + f'(Include mesh "{name}" (material m))', "mesh file name 'xxx", 2, 15)
 
 
 def test_include_empty_string():
