@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from raytracer import interrupts, limits, options
-from raytracer.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.errors import RenderWarning, SceneError, SceneWarning, shorten_words
 from raytracer.settings import RenderSettings
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         with interrupts.handling(time_limit=time_limit):
             return _render(args)
     except SceneError as e:
-        print(str(e), file=sys.stderr)
+        print(shorten_words(str(e)), file=sys.stderr)
     except interrupts.TimeLimitReached as e:
         message = f"raytracer: time limit of {e.seconds:g} s reached; no image written"
         print(message, file=sys.stderr)
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         print(interrupts.INTERRUPTED_MESSAGE, file=sys.stderr)
         return getattr(e, "status", EXIT_INTERRUPTED)
     except (OSError, ValueError, MemoryError) as e:
-        print(f"raytracer: {_describe(e, args)}", file=sys.stderr)
+        print(shorten_words(f"raytracer: {_describe(e, args)}"), file=sys.stderr)
     return EXIT_ERROR
 
 
@@ -409,7 +409,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         text = f"{match['where']}: warning: {match['message']}"
     else:
         text = f"raytracer: warning: {text}"
-    print(text, file=sys.stderr if file is None else file)
+    print(shorten_words(text), file=sys.stderr if file is None else file)
 
 
 def _note(text: str) -> str:

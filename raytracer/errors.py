@@ -8,6 +8,7 @@ what it did not know, and the course's own scene files rely on that).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 
@@ -64,3 +65,21 @@ class RenderWarning(UserWarning):
 
     For example float32 on a scene whose coordinates are too large for it.
     """
+
+
+_LONG_WORD = re.compile(r"\S{201,}")
+
+
+def shorten_words(text: str, most: int = 200) -> str:
+    """``text`` with every run of more than ``most`` non-blank characters cut, with its length.
+
+    The last guard before a message is printed: a name, a key or a number in a
+    scene or an MTL file may be megabytes long, and a message quotes it.
+
+    Examples
+    --------
+    >>> shorten_words("unknown key '" + "k" * 1000 + "'", most=10)
+    "unknown key 'kkkk...(1,002 characters)"
+    """
+    pattern = _LONG_WORD if most == 200 else re.compile(rf"\S{{{most + 1},}}")
+    return pattern.sub(lambda m: f"{m[0][: most // 2]}...({len(m[0]):,} characters)", text)

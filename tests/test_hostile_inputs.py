@@ -641,3 +641,12 @@ def test_a_signal_stops_the_study_in_one_line(tmp_path, signum, delay):
     assert stderr.count("\n") == 1 and "interrupted" in stderr, stderr
     assert_clean(stderr)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.scd"]
+
+
+def test_a_megabyte_token_in_a_library_is_shortened_in_its_warning(tmp_path):
+    write(tmp_path / "m.mtl", "newmtl a\n" + "k" * 1_000_000 + " 1 2 3\n")
+    scene = write(tmp_path / "s.scd", '(Mtllib "m.mtl")\n' + SCENE.format(more=""))
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.startswith(f"{tmp_path / 'm.mtl'}:2:1: warning: unknown MTL key 'kkk")
+    assert "(1,000,003 characters)" in done.stderr and len(done.stderr) < 500
