@@ -62,6 +62,8 @@ CONNECT_TIMEOUT = 10.0
 MAX_RESCATTERS = 3
 #: Most frames in flight at once (each holds its job here and on every worker).
 MAX_FRAMES_IN_FLIGHT = 8
+#: Most bytes of texture images the frames in flight may hold (one frame at least).
+MAX_TEXTURE_BYTES_IN_FLIGHT = 2**30
 
 INSTALL = "pip install 'raytracer[cluster]'"
 
@@ -328,6 +330,7 @@ class _Frames:
         self.run = uuid.uuid4().hex[:8]
         self.events: queue.Queue = queue.Queue()
         self.stop = threading.Event()
+        self.window = window
         self.slots = threading.Semaphore(window)
         self.lock = threading.Lock()  # guards frames, owner, live
         self.frames: dict[int, _InFlight] = {}
@@ -350,6 +353,8 @@ class _Frames:
                 started = time.perf_counter()
                 stats = Stats()
                 job = prepare_job(self.world_at(index, float(t)), self.settings, stats=stats)
+                if index == 0:
+                    self._fit_window(job)
                 job_future = scatter(self.client, job)
                 image = np.zeros((self.settings.height, self.settings.width, 3))
                 frame = _InFlight(index, float(t), job, job_future, image, started, stats)
@@ -362,6 +367,22 @@ class _Frames:
         except BaseException as error:
             if not self.stop.is_set():
                 self.events.put(("error", error))
+
+    def _fit_window(self, job) -> None:
+        """Fewer frames in flight when each holds large textures (here and on every worker).
+
+        Every frame in flight keeps its job here and on each worker that renders
+        it, so the window holds at most :data:`MAX_TEXTURE_BYTES_IN_FLIGHT` of
+        texture images (one frame at least): the scene's texture budget then
+        holds per process, as for a render on this machine.
+        """
+        table = getattr(job.world, "textures", None)
+        held = sum(image.nbytes for image in table.images) if table is not None else 0
+        if not held:
+            return
+        fits = max(1, MAX_TEXTURE_BYTES_IN_FLIGHT // held)
+        for _ in range(max(0, self.window - fits)):
+            self.slots.acquire()  # free now: only this first frame holds a slot
 
     def _submit(self, frame: _InFlight, items) -> None:
         """Queue tiles of a frame as tasks (called with the lock held)."""

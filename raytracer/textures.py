@@ -48,10 +48,19 @@ if TYPE_CHECKING:
     from raytracer.hits import SurfaceHits
     from raytracer.world import World
 
-__all__ = ["MAX_TEXTURE_PIXELS", "TextureBudget", "TextureTable", "bilinear", "load_image", "table"]
+__all__ = [
+    "MAX_TEXTURE_PIXELS",
+    "TextureBudget",
+    "TextureTable",
+    "as_float",
+    "bilinear",
+    "load_image",
+    "table",
+]
 
-# The most texels the textures of one scene may hold together: as float64 RGB, 24
-# bytes each, 768 MiB (decoding one takes about 11 bytes a texel more for a moment).
+# The most texels the textures of one scene may hold together: kept as their 8 bits,
+# 3 bytes each, 96 MiB (16-bit grey 192 MiB; float TIFFs 768 MiB); decoding one
+# takes about 11 bytes a texel more for a moment.
 # The largest maps students used have 8.5 million; four of those fit.
 MAX_TEXTURE_PIXELS = 32 * 2**20
 
@@ -86,7 +95,11 @@ class TextureBudget:
 
 
 def load_image(
-    path: str | Path, *, where: Location | None = None, budget: TextureBudget | None = None
+    path: str | Path,
+    *,
+    where: Location | None = None,
+    budget: TextureBudget | None = None,
+    compact: bool = False,
 ) -> NDArray:
     """Read an image file as linear colour.
 
@@ -101,12 +114,16 @@ def load_image(
     budget : TextureBudget or None
         The texels the scene's textures may still take; this image's are taken
         from it (None: a budget of its own, :data:`MAX_TEXTURE_PIXELS`).
+    compact : bool
+        Keep 8- and 16-bit texels as they are (uint8 or uint16, 3 or 6 bytes a
+        texel instead of 24), to be read through :func:`as_float`, which gives
+        exactly the values returned without it.
 
     Returns
     -------
     (H, W, 3) float64
         Values in [0, 1], row 0 at the top; C-contiguous. The first frame of an
-        animation (GIF, APNG).
+        animation (GIF, APNG). With ``compact``, uint8 or uint16 for such files.
 
     Raises
     ------
@@ -160,7 +177,20 @@ def load_image(
         raise SceneError(f"cannot read texture file '{path}': {reason}", where) from None
     budget.left -= width * height
     budget.files += 1
-    return _as_rgb(data, path, where)
+    return _as_rgb(data, path, where, compact=compact)
+
+
+def as_float(texels: NDArray) -> NDArray:
+    """Texels as float64 in [0, 1]: unsigned integers over their largest value, floats as they are.
+
+    Examples
+    --------
+    >>> as_float(np.array([0, 51, 255], np.uint8)).tolist()
+    [0.0, 0.2, 1.0]
+    """
+    if texels.dtype.kind == "u":
+        return texels / float(np.iinfo(texels.dtype).max)
+    return np.asarray(texels, dtype=np.float64)
 
 
 def _check_budget(path, pixels: int, budget: TextureBudget, where) -> None:
@@ -180,8 +210,11 @@ def _check_budget(path, pixels: int, budget: TextureBudget, where) -> None:
     )
 
 
-def _as_rgb(data: NDArray, path, where) -> NDArray:
-    """An image array Pillow gives (``(H, W)`` or ``(H, W, 3)``) as ``(H, W, 3)`` float64."""
+def _as_rgb(data: NDArray, path, where, *, compact: bool = False) -> NDArray:
+    """An image array Pillow gives (``(H, W)`` or ``(H, W, 3)``) as ``(H, W, 3)`` float64.
+
+    With ``compact``, unsigned integers stay as they are (:func:`as_float` reads them).
+    """
     if data.ndim == 2:
         data = data[:, :, None]
     if data.ndim != 3 or data.shape[2] not in (1, 3) or 0 in data.shape:
@@ -191,6 +224,8 @@ def _as_rgb(data: NDArray, path, where) -> NDArray:
         )
     # Grey becomes three equal channels.
     rgb = data[:, :, [0, 0, 0]] if data.shape[2] == 1 else data
+    if compact and rgb.dtype.kind == "u":
+        return np.ascontiguousarray(rgb)
     out = np.ascontiguousarray(rgb, dtype=np.float64)
     if rgb.dtype.kind == "u":
         out /= float(np.iinfo(rgb.dtype).max)  # 0 .. max is 0 .. 1 already
@@ -205,8 +240,8 @@ def bilinear(image: NDArray, u: NDArray, v: NDArray) -> NDArray:
 
     Parameters
     ----------
-    image : (H, W, 3) float
-        Row 0 at the top.
+    image : (H, W, 3) float, uint8 or uint16
+        Row 0 at the top; integers are read through :func:`as_float`.
     u, v : (N,) float
         Texture coordinates; every value is finite.
 
@@ -242,8 +277,12 @@ def bilinear(image: NDArray, u: NDArray, v: NDArray) -> NDArray:
     j1 = j0 + 1
     j1[j1 == height] = 0
     flat = image.reshape(-1, 3)
-    top = (1 - a)[:, None] * flat[j0 * width + i0] + a[:, None] * flat[j0 * width + i1]
-    bottom = (1 - a)[:, None] * flat[j1 * width + i0] + a[:, None] * flat[j1 * width + i1]
+
+    def texel(index: NDArray) -> NDArray:
+        return as_float(flat[index])  # the same float64 values as a float image's
+
+    top = (1 - a)[:, None] * texel(j0 * width + i0) + a[:, None] * texel(j0 * width + i1)
+    bottom = (1 - a)[:, None] * texel(j1 * width + i0) + a[:, None] * texel(j1 * width + i1)
     return ((1 - b)[:, None] * top + b[:, None] * bottom).T
 
 
@@ -253,8 +292,9 @@ class TextureTable:
 
     Attributes
     ----------
-    images : tuple of (H, W, 3) float64
-        Each texture file once.
+    images : tuple of (H, W, 3) uint8, uint16 or float64
+        Each texture file once, its texels as read (:func:`as_float` gives their
+        values in [0, 1]).
     of_material : (M,) intp
         The texture of each material id, ``-1`` for an untextured material.
     paths : tuple of Path
@@ -270,7 +310,7 @@ class TextureTable:
     def mean(self, k: int) -> NDArray:
         """The plain mean of texture ``k``'s texels, ``(3,)``: the colour of unmapped hits."""
         if k not in self._means:
-            self._means[k] = self.images[k].reshape(-1, 3).mean(axis=0)
+            self._means[k] = as_float(self.images[k]).reshape(-1, 3).mean(axis=0)
         return self._means[k]
 
     def colors(self, world: World, at: SurfaceHits, color: NDArray) -> NDArray:
@@ -354,7 +394,7 @@ def table(materials: Sequence) -> TextureTable | None:
         if key not in seen:
             seen[key] = len(images)
             where = getattr(material, "texture_where", None)
-            images.append(load_image(path, where=where, budget=budget))
+            images.append(load_image(path, where=where, budget=budget, compact=True))
             paths.append(Path(path))
         of_material[i] = seen[key]
     if not images:

@@ -650,3 +650,35 @@ def test_a_megabyte_token_in_a_library_is_shortened_in_its_warning(tmp_path):
     assert done.returncode == 0, done.stderr
     assert done.stderr.startswith(f"{tmp_path / 'm.mtl'}:2:1: warning: unknown MTL key 'kkk")
     assert "(1,000,003 characters)" in done.stderr and len(done.stderr) < 500
+
+
+def test_textures_are_kept_in_their_8_bits_and_read_as_the_same_floats(tmp_path):
+    data = np.random.default_rng(4).integers(0, 256, (5, 7, 3), dtype=np.uint8)
+    Image.fromarray(data).save(tmp_path / "t.png")
+    where = Location("s.scd", 1, 1)
+    material = type("M", (), {"texture": tmp_path / "t.png", "texture_where": where})()
+    table = textures.table([material])
+    assert table.images[0].dtype == np.uint8
+    floats = textures.load_image(tmp_path / "t.png")
+    u, v = np.random.default_rng(5).random((2, 200)) * 3 - 1
+    np.testing.assert_array_equal(
+        textures.bilinear(table.images[0], u, v), textures.bilinear(floats, u, v)
+    )
+    np.testing.assert_array_equal(table.mean(0), floats.reshape(-1, 3).mean(axis=0))
+
+
+@pytest.mark.cluster
+@pytest.mark.slow
+def test_frames_of_a_large_texture_on_a_local_cluster_fit_in_3_gb(tmp_path):
+    pytest.importorskip("distributed")
+    Image.new("RGB", (5000, 6000), (200, 100, 50)).save(tmp_path / "t.png")
+    scene = write(
+        tmp_path / "s.scd",
+        SCENE.format(more="(I m s (T {t} 0 -6))").replace(
+            "(Material m ", '(Material m (texture "t.png") '
+        ),
+    )
+    args = ("--frames", "0:1:3", "--size", "16x16", "--workers", "2", "--quiet")
+    done = run(scene, tmp_path / "o_{frame}.png", *args, "--scheduler", "local", timeout=240)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert sorted(p.name for p in tmp_path.glob("o_*.png")) == [f"o_{i:04d}.png" for i in range(3)]

@@ -20,6 +20,10 @@ from raytracer.study.run import run_study_full
 from raytracer.study.sweep import BASELINE, REFERENCE
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
+NUMERIC_WARNING = (
+    "warning: floating-point trouble while rendering: the scene goes beyond what the renderer"
+    " supports (docs/robustness.md), and some pixels may be wrong"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -134,7 +138,14 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             grid=args.grid,
             scheduler=args.scheduler,
         )
+        numeric = False
         for caught in study.warnings:
+            if issubclass(caught.category, RuntimeWarning):
+                # NumPy's words, once, as the renderer puts them (docs/robustness.md).
+                if not numeric:
+                    print(NUMERIC_WARNING, file=sys.stderr)
+                numeric = True
+                continue
             print(f"warning: {caught.message}", file=sys.stderr)
         with interrupts.held():  # the outputs whole; after them a signal is too late
             written = write_outputs(study, out)
