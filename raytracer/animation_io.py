@@ -115,11 +115,11 @@ def check_output(
     if has_frame_field(path):
         _check_frame_widths(path)
         try:
-            names = {p.name for p in Output(path, "frames").names(count)}
+            names = [p.name for p in Output(path, "frames").names(count)]
         except (ValueError, TypeError) as error:
             raise ValueError(f"bad frame field in '{path.name}': {error}") from None
-        _check_frame_names(path, names)
-        if len(names) < count:
+        _check_frame_names(path, names)  # in frame order: the first bad one is named
+        if len(set(names)) < count:
             raise ValueError(f"the frame field of '{path.name}' gives two frames the same name")
         check_output_path(path.with_name(frame_name(path.name, 0)), size)
         return Output(path, "frames", fps)
@@ -203,7 +203,7 @@ def check_single_image(path: str | Path, size: tuple[int, int] | None = None) ->
 
 def _check_gif(path: Path, count: int, fps: float, size: tuple[int, int] | None) -> None:
     """A GIF's limits, before rendering: its delays, its sides, the frames it keeps."""
-    from raytracer.limits import GIF_MAX_FPS, IMAGE_MEMORY_SHARE, human_bytes, physical_memory
+    from raytracer.limits import GIF_MAX_FPS, IMAGE_MEMORY_SHARE, human_bytes, usable_memory
 
     if fps > GIF_MAX_FPS:
         raise ValueError(
@@ -215,12 +215,13 @@ def _check_gif(path: Path, count: int, fps: float, size: tuple[int, int] | None)
     check_sides(path, "GIF", size)
     # Every frame is kept, 8-bit, until the GIF is encoded at the end.
     need = 3 * size[0] * size[1] * count
-    memory = physical_memory()
+    memory = usable_memory()
     if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
         raise ValueError(
             f"cannot write '{path}': a GIF of {count:,} frames of {size[0]}x{size[1]} keeps"
-            f" {human_bytes(need)} of frames until it is encoded, more than half of this"
-            f" machine's {human_bytes(memory)}; fewer --frames, a smaller --size, or numbered"
+            f" {human_bytes(need)} of frames until it is encoded, more than half of the"
+            f" {human_bytes(memory)} this process may use; fewer --frames, a smaller --size, or"
+            " numbered"
             " images (out_{frame}.png)"
         )
 

@@ -144,6 +144,23 @@ def physical_memory() -> int | None:
         return None
 
 
+def usable_memory() -> int | None:
+    """Bytes of memory this process may use: the physical memory, or less under ``ulimit -v``.
+
+    None where neither can be told (then nothing is refused for its size).
+    """
+    physical = physical_memory()
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (ImportError, OSError, ValueError):
+        return physical
+    if soft == resource.RLIM_INFINITY or soft <= 0:
+        return physical
+    return soft if physical is None else min(physical, soft)
+
+
 def check_image_size(size: tuple[int, int], *, memory: int | None = None) -> None:
     """Refuse an image whose pixels alone would not fit in memory.
 
@@ -152,8 +169,9 @@ def check_image_size(size: tuple[int, int], *, memory: int | None = None) -> Non
     size : (int, int)
         ``(width, height)`` in pixels.
     memory : int or None
-        The memory available, in bytes (None: this machine's physical memory;
-        nothing is refused when that is unknown).
+        The memory available, in bytes (None: :func:`usable_memory`, this
+        machine's physical memory or the address-space limit; nothing is refused
+        when that is unknown).
 
     Raises
     ------
@@ -167,16 +185,16 @@ def check_image_size(size: tuple[int, int], *, memory: int | None = None) -> Non
     Traceback (most recent call last):
     ...
     ValueError: a 100000x100000 image needs 224 GiB for its pixels alone (24 bytes each), \
-more than half of this machine's 24 GiB of memory; choose a smaller --size
+more than half of the 24 GiB of memory this process may use; choose a smaller --size
     """
     width, height = size
     need = BYTES_PER_PIXEL * width * height
-    memory = physical_memory() if memory is None else memory
+    memory = usable_memory() if memory is None else memory
     if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
         raise ValueError(
             f"a {width}x{height} image needs {human_bytes(need)} for its pixels alone "
-            f"({BYTES_PER_PIXEL} bytes each), more than half of this machine's "
-            f"{human_bytes(memory)} of memory; choose a smaller --size"
+            f"({BYTES_PER_PIXEL} bytes each), more than half of the {human_bytes(memory)} of "
+            "memory this process may use; choose a smaller --size"
         )
 
 

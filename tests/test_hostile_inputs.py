@@ -609,14 +609,11 @@ def study(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
         (("--size", "100000x100000"), 2, "argument --size: a 100000x100000 image needs 224 GiB"),
         (("--size", f"{10**30}x2"), 2, "argument --size: expected sides of 1 to 1,000,000"),
         (("--repeat", "0"), 2, "argument --repeat: expected 1 to 1,000 renders"),
-        (("--size", "9000x9000"), 1, "settings at 9000x9000 keeps"),
+        # Under the 3 GB limit: one image fits, a study's kept images do not.
+        (("--size", "2000x2000"), 1, "settings at 2000x2000 keeps"),
     ],
 )
 def test_the_study_checks_its_size_before_any_render(tmp_path, extra, status, message):
-    from raytracer.limits import physical_memory
-
-    if status == 1 and (physical_memory() or 0) > 60 * 2**30:
-        pytest.skip("this machine holds a 9000x9000 study")
     scene = write(tmp_path / "s.scd", SCENE.format(more=""))
     done = study(scene, "--out", tmp_path / "st", "--quiet", *extra, timeout=60)
     assert_error(done, status=status, has=message)

@@ -286,17 +286,17 @@ def check_study_memory(size: tuple[int, int], settings: int) -> None:
         BYTES_PER_PIXEL,
         IMAGE_MEMORY_SHARE,
         human_bytes,
-        physical_memory,
+        usable_memory,
     )
 
     width, height = size
     need = (settings + 2) * BYTES_PER_PIXEL * width * height
-    memory = physical_memory()
+    memory = usable_memory()
     if memory is not None and need > IMAGE_MEMORY_SHARE * memory:
         raise ValueError(
             f"a study of {settings} settings at {width}x{height} keeps {settings + 2} images"
-            f" ({BYTES_PER_PIXEL} bytes a pixel): {human_bytes(need)}, more than half of this"
-            f" machine's {human_bytes(memory)} of memory; choose a smaller --size"
+            f" ({BYTES_PER_PIXEL} bytes a pixel): {human_bytes(need)}, more than half of the"
+            f" {human_bytes(memory)} of memory this process may use; choose a smaller --size"
         )
 
 
