@@ -399,11 +399,15 @@ def test_a_gif_at_the_fastest_rate_plays_every_frame(tmp_path):
         assert gif.n_frames == 3 and gif.info["duration"] == 10
 
 
-def test_a_frame_that_would_overwrite_a_texture_is_refused_before_rendering(tmp_path):
+@pytest.mark.parametrize("mode", [(), ("--scheduler", "local", "--workers", "1")])
+def test_a_frame_that_would_overwrite_a_texture_is_refused_before_rendering(tmp_path, mode):
+    if mode:
+        pytest.importorskip("distributed")
     Image.new("RGB", (4, 4), (200, 100, 50)).save(tmp_path / "t_0001.png")
     before = (tmp_path / "t_0001.png").read_bytes()
     scene = textured_scene(tmp_path, "t_0001.png")
-    done = run(scene, tmp_path / "t_{frame}.png", "--frames", "0:1:3", "--size", "8x8", "--quiet")
+    args = ("--frames", "0:1:3", "--size", "8x8", "--quiet", *mode)
+    done = run(scene, tmp_path / "t_{frame}.png", *args)
     assert_error(done, has="frame 1 '")
     assert "is a file the scene reads" in done.stderr
     assert (tmp_path / "t_0001.png").read_bytes() == before
