@@ -21,7 +21,7 @@ import numpy as np
 from raytracer.cli import messages, options
 from raytracer.cli.messages import note, show_warning
 from raytracer.core import interrupts, limits
-from raytracer.core.errors import RenderWarning, SceneError, SceneWarning
+from raytracer.core.errors import RenderWarning, SceneError, SceneWarning, shorten_words
 from raytracer.core.settings import RenderSettings
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         with interrupts.handling(time_limit=time_limit):
             return _render(args)
     except SceneError as e:
-        print(str(e), file=sys.stderr)
+        print(shorten_words(str(e)), file=sys.stderr)
     except interrupts.TimeLimitReached as e:
         message = f"raytracer: time limit of {e.seconds:g} s reached; no image written"
         print(message, file=sys.stderr)
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         print(interrupts.INTERRUPTED_MESSAGE, file=sys.stderr)
         return getattr(e, "status", EXIT_INTERRUPTED)
     except (OSError, ValueError, MemoryError) as e:
-        print(f"raytracer: {_describe(e, args)}", file=sys.stderr)
+        print(shorten_words(f"raytracer: {_describe(e, args)}"), file=sys.stderr)
     return EXIT_ERROR
 
 
@@ -286,7 +286,7 @@ def _render(args: argparse.Namespace) -> int:
     from raytracer.world.model import flatten
 
     if args.frames is not None or args.scheduler is not None:
-        from raytracer.cli.main import frames as cli_frames  # animations, and renders on Dask
+        from raytracer.cli import frames as cli_frames  # animations, and renders on Dask
 
         return cli_frames.run(args, scene_reader(args), settings_of(args))
     # Fail before the work, not after it: every output can be written, and none is

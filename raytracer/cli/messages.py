@@ -9,6 +9,8 @@ from __future__ import annotations
 import re
 import sys
 
+from raytracer.core.errors import shorten_words
+
 LOCATED = re.compile(r"^(?P<where>[^\n]*?:\d+:\d+): (?P<message>.*)$", re.DOTALL)
 
 
@@ -41,7 +43,7 @@ def show_warning(message, category, filename, lineno, file=None, line=None) -> N
         text = f"{match['where']}: warning: {match['message']}"
     else:
         text = f"raytracer: warning: {text}"
-    print(text, file=sys.stderr if file is None else file)
+    print(shorten_words(text), file=sys.stderr if file is None else file)
 
 
 def note(text: str) -> str:

@@ -37,6 +37,7 @@ import math
 import pickle
 import queue
 import signal
+import sys
 import threading
 import time
 import uuid
@@ -62,6 +63,8 @@ CONNECT_TIMEOUT = 10.0
 MAX_RESCATTERS = 3
 #: Most frames in flight at once (each holds its job here and on every worker).
 MAX_FRAMES_IN_FLIGHT = 8
+#: Most bytes of texture images the frames in flight may hold (one frame at least).
+MAX_TEXTURE_BYTES_IN_FLIGHT = 2**30
 
 INSTALL = "pip install 'raytracer[cluster]'"
 
@@ -109,7 +112,7 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
     cluster = None
     address = str(scheduler)
     if address == "local":
-        with _sigint_ignored():
+        with signals_deferred():
             cluster = distributed.LocalCluster(
                 n_workers=int(workers),
                 threads_per_worker=1,
@@ -118,7 +121,7 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
                 dashboard_address=":0",
                 silence_logs=logging.ERROR,
             )
-        client = distributed.Client(cluster, timeout=timeout)
+            client = distributed.Client(cluster, timeout=timeout)
     else:
         # The address's form and a bounded handshake first (raytracer/jobs/cluster_address.py):
         # Dask's client may wait forever on a silent server, or allocate what garbage asks.
@@ -150,27 +153,60 @@ def connect(scheduler: Any, *, workers: int = 1, timeout: float | None = None) -
             ) from None
         yield client
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with signals_deferred():  # a second Ctrl-C must not stop the workers' shutdown
+            # A local scheduler logs, with a traceback, each message it can no longer
+            # send to the client it is closing with: noise at the end of a stopped run.
+            quiet = cluster is not None and sys.exc_info()[0] is not None
+            if quiet:
+                logging.disable(logging.CRITICAL)
+            try:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+            finally:
+                if quiet:
+                    logging.disable(logging.NOTSET)
 
 
 @contextmanager
-def _sigint_ignored():
-    """Ignore SIGINT while worker processes start, so that they inherit "ignore".
+def signals_deferred():
+    """Hold SIGINT, SIGTERM and SIGALRM while a local cluster starts or stops; then act on them.
 
-    Ctrl-C in a terminal signals the whole process group. The local cluster's
-    workers should not each die with a traceback: this process alone takes the
-    KeyboardInterrupt, cancels the tasks and closes the cluster.
+    Dask's ``LocalCluster`` cannot be stopped half-started (a signal raised inside
+    it ends in Dask's own ``AssertionError: Status.init`` and can leave a worker
+    behind), so a signal that comes meanwhile is kept and raised again, to this
+    process's own handler, once the block is done. SIGINT is also blocked, not
+    just caught: the worker processes started meanwhile inherit the blocked
+    mask, so a Ctrl-C in a terminal (which reaches the whole process group)
+    leaves them to this process, which cancels the tasks and closes the cluster.
+    SIGTERM keeps its default in them (a caught signal is reset when a process
+    is started), so that Dask can still stop them.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    caught: list[int] = []
+
+    def defer(signum: int, frame) -> None:
+        caught.append(signum)
+
+    wanted = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
+    previous = {s: signal.getsignal(s) for s in wanted}
+    for s in wanted:
+        if previous[s] is not signal.SIG_IGN:
+            signal.signal(s, defer)
+    masked = hasattr(signal, "pthread_sigmask")
+    if masked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if masked:  # a SIGINT that came meanwhile reaches defer() here
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+    if caught:
+        signal.raise_signal(caught[0])  # now to the handler it was meant for
 
 
 def scatter(client, data: Any, *, attempts: int = 5, timeout: float | None = None):
@@ -292,6 +328,7 @@ class _Frames:
         self.run = uuid.uuid4().hex[:8]
         self.events: queue.Queue = queue.Queue()
         self.stop = threading.Event()
+        self.window = window
         self.slots = threading.Semaphore(window)
         self.lock = threading.Lock()  # guards frames, owner, live
         self.frames: dict[int, _InFlight] = {}
@@ -314,6 +351,8 @@ class _Frames:
                 started = time.perf_counter()
                 stats = Stats()
                 job = prepare_job(self.world_at(index, float(t)), self.settings, stats=stats)
+                if index == 0:
+                    self._fit_window(job)
                 job_future = scatter(self.client, job)
                 image = np.zeros((self.settings.height, self.settings.width, 3))
                 frame = _InFlight(index, float(t), job, job_future, image, started, stats)
@@ -326,6 +365,22 @@ class _Frames:
         except BaseException as error:
             if not self.stop.is_set():
                 self.events.put(("error", error))
+
+    def _fit_window(self, job) -> None:
+        """Fewer frames in flight when each holds large textures (here and on every worker).
+
+        Every frame in flight keeps its job here and on each worker that renders
+        it, so the window holds at most :data:`MAX_TEXTURE_BYTES_IN_FLIGHT` of
+        texture images (one frame at least): the scene's texture budget then
+        holds per process, as for a render on this machine.
+        """
+        table = getattr(job.world, "textures", None)
+        held = sum(image.nbytes for image in table.images) if table is not None else 0
+        if not held:
+            return
+        fits = max(1, MAX_TEXTURE_BYTES_IN_FLIGHT // held)
+        for _ in range(max(0, self.window - fits)):
+            self.slots.acquire()  # free now: only this first frame holds a slot
 
     def _submit(self, frame: _InFlight, items) -> None:
         """Queue tiles of a frame as tasks (called with the lock held)."""

@@ -26,8 +26,10 @@ from tests.helpers import (
     SCENE,
     SLOW_ARGS,
     SLOW_SCENE,
+    alive,
     assert_clean,
     assert_error,
+    children_of,
     leftovers,
     run,
     scene_with,
@@ -231,32 +233,6 @@ def test_parsing_memory_stays_proportional_to_the_file(tmp_path):
 
 # --------------------------------------------------------------------------------------
 # 5. Signals: one line, 130 or 143, no worker left, no .part file, the old output kept
-
-
-def children_of(pid: int) -> set[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    found = set()
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                found.add(int(entry.name))
-    return found
-
-
-def alive(pids: set[int]) -> set[int]:
-    out = set()
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z":
-            out.add(pid)
-    return out
 
 
 @pytest.fixture

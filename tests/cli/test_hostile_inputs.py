@@ -11,6 +11,7 @@ file is made in the test's own folder.
 import io
 import os
 import resource
+import signal
 import struct
 import subprocess
 import sys
@@ -24,7 +25,16 @@ from PIL import Image
 
 from raytracer.core.errors import Location, SceneError
 from raytracer.world import textures
-from tests.helpers import SCENE, assert_clean, assert_error, leftovers, write
+from tests.helpers import (
+    SCENE,
+    SLOW_SCENE,
+    alive,
+    assert_clean,
+    assert_error,
+    children_of,
+    leftovers,
+    write,
+)
 
 ADDRESS_SPACE = 3 * 2**30
 
@@ -389,11 +399,15 @@ def test_a_gif_at_the_fastest_rate_plays_every_frame(tmp_path):
         assert gif.n_frames == 3 and gif.info["duration"] == 10
 
 
-def test_a_frame_that_would_overwrite_a_texture_is_refused_before_rendering(tmp_path):
+@pytest.mark.parametrize("mode", [(), ("--scheduler", "local", "--workers", "1")])
+def test_a_frame_that_would_overwrite_a_texture_is_refused_before_rendering(tmp_path, mode):
+    if mode:
+        pytest.importorskip("distributed")
     Image.new("RGB", (4, 4), (200, 100, 50)).save(tmp_path / "t_0001.png")
     before = (tmp_path / "t_0001.png").read_bytes()
     scene = textured_scene(tmp_path, "t_0001.png")
-    done = run(scene, tmp_path / "t_{frame}.png", "--frames", "0:1:3", "--size", "8x8", "--quiet")
+    args = ("--frames", "0:1:3", "--size", "8x8", "--quiet", *mode)
+    done = run(scene, tmp_path / "t_{frame}.png", *args)
     assert_error(done, has="frame 1 '")
     assert "is a file the scene reads" in done.stderr
     assert (tmp_path / "t_0001.png").read_bytes() == before
@@ -536,3 +550,136 @@ def test_the_cli_says_not_a_dask_scheduler_for_an_http_server(tmp_path, server):
     done = run(scene, tmp_path / "o.png", "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet")
     assert_error(done, starts=f"raytracer: tcp://127.0.0.1:{port} is not a Dask scheduler")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]
+
+
+# --------------------------------------------------------------------------------------
+# Signals during --scheduler local: at start-up (the cluster half started) and while
+# rendering, one line, 130 or 143, nothing written, no process left
+
+
+@pytest.mark.slow
+@pytest.mark.cluster
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay", [2.0, 6.0, 12.0])
+def test_a_signal_stops_a_local_cluster_render_cleanly(tmp_path, signum, delay):
+    pytest.importorskip("distributed")
+    scene = write(tmp_path / "slow.scd", SLOW_SCENE)
+    out = tmp_path / "out.png"
+    out.write_bytes(b"the previous render")
+    args = ("--size", "1600x1600", "--spp", "16", "--depth", "6", "--workers", "2", "--quiet")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "raytracer", scene, out, *args, "--scheduler", "local"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    family = children_of(proc.pid)
+    family |= {grandchild for child in family for grandchild in children_of(child)}
+    proc.send_signal(signum)
+    try:
+        _, stderr = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert proc.returncode == 128 + signum, stderr
+    assert stderr == "raytracer: interrupted; no image written\n", stderr
+    assert out.read_bytes() == b"the previous render" and leftovers(tmp_path) == []
+    deadline = time.monotonic() + 10  # the workers' own shutdown, after the parent's
+    while alive(family) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert alive(family) == set()
+
+
+# --------------------------------------------------------------------------------------
+# The study: the same checks, limits and signal handling as the renderer
+
+
+def study(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """``python -m raytracer.study ARGS`` in at most 3 GB of address space."""
+    return subprocess.run(
+        [sys.executable, "-m", "raytracer.study", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        preexec_fn=_limit_memory,
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "status", "message"),
+    [
+        (("--size", "100000x100000"), 2, "argument --size: a 100000x100000 image needs 224 GiB"),
+        (("--size", f"{10**30}x2"), 2, "argument --size: expected sides of 1 to 1,000,000"),
+        (("--repeat", "0"), 2, "argument --repeat: expected 1 to 1,000 renders"),
+        # Under the 3 GB limit: one image fits, a study's kept images do not.
+        (("--size", "2000x2000"), 1, "settings at 2000x2000 keeps"),
+    ],
+)
+def test_the_study_checks_its_size_before_any_render(tmp_path, extra, status, message):
+    scene = write(tmp_path / "s.scd", SCENE.format(more=""))
+    done = study(scene, "--out", tmp_path / "st", "--quiet", *extra, timeout=60)
+    assert_error(done, status=status, has=message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.scd"]  # no folder left behind
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay", [0.2, 3.0])
+def test_a_signal_stops_the_study_in_one_line(tmp_path, signum, delay):
+    scene = write(tmp_path / "slow.scd", SLOW_SCENE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "raytracer.study", scene, "--out", tmp_path / "st", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, stderr
+    assert stderr.count("\n") == 1 and "interrupted" in stderr, stderr
+    assert_clean(stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.scd"]
+
+
+def test_a_megabyte_token_in_a_library_is_shortened_in_its_warning(tmp_path):
+    write(tmp_path / "m.mtl", "newmtl a\n" + "k" * 1_000_000 + " 1 2 3\n")
+    scene = write(tmp_path / "s.scd", '(Mtllib "m.mtl")\n' + SCENE.format(more=""))
+    done = run(scene, tmp_path / "o.png", "--size", "8x8", "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.startswith(f"{tmp_path / 'm.mtl'}:2:1: warning: unknown MTL key 'kkk")
+    assert "(1,000,003 characters)" in done.stderr and len(done.stderr) < 500
+
+
+def test_textures_are_kept_in_their_8_bits_and_read_as_the_same_floats(tmp_path):
+    data = np.random.default_rng(4).integers(0, 256, (5, 7, 3), dtype=np.uint8)
+    Image.fromarray(data).save(tmp_path / "t.png")
+    where = Location("s.scd", 1, 1)
+    material = type("M", (), {"texture": tmp_path / "t.png", "texture_where": where})()
+    table = textures.table([material])
+    assert table.images[0].dtype == np.uint8
+    floats = textures.load_image(tmp_path / "t.png")
+    u, v = np.random.default_rng(5).random((2, 200)) * 3 - 1
+    np.testing.assert_array_equal(
+        textures.bilinear(table.images[0], u, v), textures.bilinear(floats, u, v)
+    )
+    np.testing.assert_array_equal(table.mean(0), floats.reshape(-1, 3).mean(axis=0))
+
+
+@pytest.mark.cluster
+@pytest.mark.slow
+def test_frames_of_a_large_texture_on_a_local_cluster_fit_in_3_gb(tmp_path):
+    pytest.importorskip("distributed")
+    Image.new("RGB", (5000, 6000), (200, 100, 50)).save(tmp_path / "t.png")
+    scene = write(
+        tmp_path / "s.scd",
+        SCENE.format(more="(I m s (T {t} 0 -6))").replace(
+            "(Material m ", '(Material m (texture "t.png") '
+        ),
+    )
+    args = ("--frames", "0:1:3", "--size", "16x16", "--workers", "2", "--quiet")
+    done = run(scene, tmp_path / "o_{frame}.png", *args, "--scheduler", "local", timeout=240)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert sorted(p.name for p in tmp_path.glob("o_*.png")) == [f"o_{i:04d}.png" for i in range(3)]
