@@ -29,15 +29,19 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m raytracer``."""
+    from raytracer.io.images import describe_formats, formats
+
     p = options.Parser(
         prog="raytracer",
         description="Render a course scene file (.scd) to an image with a Whitted ray tracer.",
-        epilog="Output format by extension: .png, .jpg, .ppm (8-bit, linear, clipped) or "
-        ".npy (float32, not clipped). Errors in the scene are reported as "
-        "file:line:col: message.",
+        epilog=f"Output format by extension: {describe_formats()}. Errors in the scene are"
+        " reported as file:line:col: message. To see why an image differs from the"
+        " contract's, and where a pixel's colour comes from: python -m raytracer.check"
+        " SCENE IMAGE, python -m raytracer.explain SCENE --pixel X,Y.",
     )
+    suffixes = ", ".join(f.suffixes[0] for f in formats())
     p.add_argument("scene", type=Path, help="the scene file (.scd)")
-    p.add_argument("output", type=Path, help="the image to write (.png, .jpg, .ppm or .npy)")
+    p.add_argument("output", type=Path, help=f"the image to write ({suffixes})")
     add_render_options(p)
     from raytracer.cli.frames import add_arguments  # --frames, --fps, --scheduler
 

@@ -1,6 +1,9 @@
-"""Writing images: 8-bit PNG, JPEG and PPM, or the float image as ``.npy``.
+"""Writing images: 8-bit PNG, JPEG and PPM, or the float image as ``.npy``, ``.pfm``, ``.exr``.
 
-The format follows the file name's extension (docs/contract.md section 4). Files are
+The format follows the file name's extension (docs/contract.md section 4), looked up
+in a table of :class:`ImageFormat` entries, one per format, each with its writer; a
+new format is one :func:`register` call (the command line's help and the error for
+an unknown extension are made from the table). Files are
 written to a temporary file beside the target and renamed over it only when
 complete (:class:`raytracer.io.outputs.Outputs`), so a failed or interrupted render
 never leaves a half-written file and never clobbers an existing one.
@@ -10,9 +13,13 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 import warnings
 import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,10 +28,66 @@ from raytracer.core.errors import RenderWarning
 from raytracer.io.files import short_name
 from raytracer.io.outputs import NAME_MAX, Outputs
 
-FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".ppm": "PPM", ".npy": "NPY"}
-# The widest and tallest image each format holds (PNG and PPM: more than --size allows).
-# JPEG's is libjpeg's JPEG_MAX_DIMENSION; a GIF's sides are 16-bit numbers.
-MAX_SIDES = {"JPEG": 65_500, "GIF": 65_535}
+# The widest and tallest image of the animation formats (a GIF's sides are 16-bit
+# numbers); an image format's own is its ImageFormat.max_side.
+MAX_SIDES = {"GIF": 65_535}
+
+
+@dataclass(frozen=True)
+class ImageFormat:
+    """One image file format: its extensions and how an image is written in it.
+
+    Attributes
+    ----------
+    name : str
+        What messages call it (``"PNG"``).
+    suffixes : tuple of str
+        Its file name extensions, lower case with the dot (``(".jpg", ".jpeg")``).
+    write : callable
+        ``write(file, image)``: the ``(H, W, 3)`` float linear-colour image to an
+        open binary file.
+    kind : str
+        What it holds, for the help: ``"8-bit"`` (``round(clip(c, 0, 1) * 255)``,
+        linear, as the course did) or ``"float"`` (float32, not clipped).
+    max_side : int or None
+        The widest and tallest image it holds (None: more than ``--size`` allows).
+    requires : (str, str) or None
+        ``(module, extra)``: a module the writer imports that an optional extra
+        provides (``pip install 'raytracer[extra]'``), checked before rendering;
+        None: always available.
+    """
+
+    name: str
+    suffixes: tuple[str, ...]
+    write: Callable[[BinaryIO, NDArray], None]
+    kind: str
+    max_side: int | None = None
+    requires: tuple[str, str] | None = None
+
+
+_FORMATS: dict[str, ImageFormat] = {}
+
+
+def register(fmt: ImageFormat) -> None:
+    """Add an image format to the table, under each of its extensions."""
+    for suffix in fmt.suffixes:
+        _FORMATS[suffix.lower()] = fmt
+
+
+def formats() -> list[ImageFormat]:
+    """The registered formats, each once, in the order they were registered."""
+    return list(dict.fromkeys(_FORMATS.values()))
+
+
+def describe_formats() -> str:
+    """The formats for the command line's help: ``.png, .jpg/.jpeg, ... (8-bit ...); ...``."""
+    groups = {"8-bit": "8-bit, linear, clipped", "float": "float32, not clipped"}
+    parts = []
+    for kind, what in groups.items():
+        names = ["/".join(f.suffixes) for f in formats() if f.kind == kind]
+        if names:
+            parts.append(f"{', '.join(names)} ({what})")
+    return "; ".join(parts)
 
 
 def to_8bit(image: NDArray) -> NDArray:
@@ -48,10 +111,16 @@ def check_output_path(path: str | Path, size: tuple[int, int] | None = None) -> 
     (``(width, height)``), an image too wide or tall for the format is refused too.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        known = ", ".join(sorted(FORMATS))
+    fmt = _FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        known = ", ".join(sorted(_FORMATS))
         raise ValueError(f"cannot tell the image format of '{path}': use one of {known}")
+    if fmt.requires is not None and not _importable(fmt.requires[0]):
+        module, extra = fmt.requires
+        raise ValueError(
+            f"cannot write '{path}': {fmt.name} images need the '{module}' package"
+            f" (pip install 'raytracer[{extra}]')"
+        )
     name_bytes = len(os.fsencode(path.name))
     if name_bytes > NAME_MAX:
         raise ValueError(
@@ -63,13 +132,24 @@ def check_output_path(path: str | Path, size: tuple[int, int] | None = None) -> 
         raise ValueError(f"cannot write '{path}': folder '{folder}' does not exist")
     if path.is_dir():
         raise ValueError(f"cannot write '{path}': it is a folder")
-    check_sides(path, FORMATS[suffix], size)
-    return FORMATS[suffix]
+    check_sides(path, fmt.name, size, fmt.max_side)
+    return fmt.name
 
 
-def check_sides(path: str | Path, fmt: str, size: tuple[int, int] | None) -> None:
-    """ValueError, naming --size, if ``fmt`` cannot hold an image of ``size`` (None: any)."""
-    most = MAX_SIDES.get(fmt)
+def _importable(module: str) -> bool:
+    import importlib.util
+
+    return module in sys.modules or importlib.util.find_spec(module) is not None
+
+
+def check_sides(
+    path: str | Path, fmt: str, size: tuple[int, int] | None, most: int | None = None
+) -> None:
+    """ValueError, naming --size, if ``fmt`` cannot hold an image of ``size`` (None: any).
+
+    ``most`` is the format's largest side (by default that of :data:`MAX_SIDES`).
+    """
+    most = MAX_SIDES.get(fmt) if most is None else most
     if size is not None and most is not None and max(size) > most:
         raise ValueError(
             f"cannot write '{path}': a {fmt} image is at most {most:,} pixels wide and tall,"
@@ -96,15 +176,15 @@ def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = N
     Parameters
     ----------
     path : str or Path
-        Ends in ``.png``, ``.jpg``/``.jpeg``, ``.ppm`` (8-bit, no gamma) or ``.npy``
-        (float32, not clipped, row 0 at the top). A symbolic link is written
-        through: the file it leads to is replaced.
+        Its extension picks the format (:func:`formats`): ``.png``, ``.jpg``/``.jpeg``,
+        ``.ppm`` (8-bit, no gamma), ``.npy``, ``.pfm``, ``.exr`` (float32, not
+        clipped). A symbolic link is written through: the file it leads to is replaced.
     image : (H, W, 3) float
     outputs : Outputs or None
         Stage the file there, to be renamed into place with the others at its
         :meth:`~raytracer.io.outputs.Outputs.commit`; None writes it now.
     """
-    fmt = check_output_path(path)
+    check_output_path(path)
     path = Path(path)
     if outputs is None:
         with Outputs() as single:
@@ -112,20 +192,10 @@ def write_image(path: str | Path, image: NDArray, *, outputs: Outputs | None = N
             single.commit()
         return
     with outputs.open(path) as f:
-        if fmt == "NPY":
-            np.save(f, _as_float32(image))
-        elif fmt == "PNG":
-            f.write(png_bytes(to_8bit(image)))
-        elif fmt == "PPM":
-            rgb = to_8bit(image)
-            f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
-        else:
-            import imageio.v3 as iio  # only for JPEG, which needs an encoder
-
-            try:
-                iio.imwrite(f, to_8bit(image), extension=path.suffix.lower())
-            except (OSError, ValueError, TypeError) as error:  # the encoder's own refusal
-                raise ValueError(f"cannot write '{path}': the encoder says {error}") from None
+        try:
+            _FORMATS[path.suffix.lower()].write(f, image)
+        except (OSError, ValueError, TypeError) as error:  # the encoder's own refusal
+            raise ValueError(f"cannot write '{path}': the encoder says {error}") from None
 
 
 def png_bytes(rgb: NDArray) -> bytes:
@@ -184,3 +254,62 @@ def _as_float32(image: NDArray) -> NDArray:
         )
         image = np.clip(image, -limit, limit)
     return image.astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------
+# The built-in formats
+
+
+def _write_png(f: BinaryIO, image: NDArray) -> None:
+    f.write(png_bytes(to_8bit(image)))
+
+
+def _write_ppm(f: BinaryIO, image: NDArray) -> None:
+    rgb = to_8bit(image)
+    f.write(b"P6\n%d %d\n255\n" % (rgb.shape[1], rgb.shape[0]) + rgb.tobytes())
+
+
+def _write_jpeg(f: BinaryIO, image: NDArray) -> None:
+    import imageio.v3 as iio  # only for JPEG, which needs an encoder
+
+    iio.imwrite(f, to_8bit(image), extension=".jpg")
+
+
+def _write_npy(f: BinaryIO, image: NDArray) -> None:
+    np.save(f, _as_float32(image))
+
+
+def _write_pfm(f: BinaryIO, image: NDArray) -> None:
+    """Portable float map: ``PF``, the size, ``-1.0`` (little-endian), rows bottom first."""
+    rgb = _as_float32(image)
+    f.write(b"PF\n%d %d\n-1.0\n" % (rgb.shape[1], rgb.shape[0]))
+    f.write(np.ascontiguousarray(rgb[::-1], dtype="<f4").tobytes())
+
+
+def _write_exr(f: BinaryIO, image: NDArray) -> None:
+    """OpenEXR through the Academy Software Foundation's ``OpenEXR`` package (float32 RGB)."""
+    import tempfile
+
+    import OpenEXR
+
+    rgb = np.ascontiguousarray(_as_float32(image))
+    # The library writes to a path: a private temporary file, copied into the staged one.
+    with tempfile.TemporaryDirectory() as folder:
+        name = os.path.join(folder, "image.exr")
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        with OpenEXR.File(header, {"RGB": rgb}) as exr:
+            exr.write(name)
+        with open(name, "rb") as written:
+            f.write(written.read())
+
+
+for _format in (
+    ImageFormat("PNG", (".png",), _write_png, "8-bit"),
+    # libjpeg's JPEG_MAX_DIMENSION
+    ImageFormat("JPEG", (".jpg", ".jpeg"), _write_jpeg, "8-bit", max_side=65_500),
+    ImageFormat("PPM", (".ppm",), _write_ppm, "8-bit"),
+    ImageFormat("NPY", (".npy",), _write_npy, "float"),
+    ImageFormat("PFM", (".pfm",), _write_pfm, "float"),
+    ImageFormat("EXR", (".exr",), _write_exr, "float", requires=("OpenEXR", "exr")),
+):
+    register(_format)
