@@ -247,6 +247,17 @@ def build_parser() -> argparse.ArgumentParser:
         "no '..', no links out of them), and cap pixels, samples, depth and time; "
         "see docs/security.md",
     )
+    from raytracer.mistakes import NAMES
+
+    p.add_argument(
+        "--mistake",
+        choices=NAMES,
+        default=None,
+        metavar="NAME",
+        help="render a common bug of the assignment instead of the contract, to see what it "
+        "looks like (shared/MISTAKES.md; python -m raytracer.check recognises them): "
+        + ", ".join(NAMES),
+    )
     from raytracer.cli_frames import add_arguments  # --frames, --fps, --scheduler
 
     add_arguments(p)
@@ -422,6 +433,7 @@ def settings_of(args: argparse.Namespace) -> RenderSettings:
         progress=None if not args.quiet else False,
         transmission=not args.opaque,
         light_samples=args.light_samples,
+        mistake=args.mistake,
     )
 
 

@@ -394,7 +394,8 @@ def _add_light(m, mat, color, at, light, intensity, cos_nl, visible, plan, terms
         term = shading.lambert(c, pick(cos_nl, visible), ml=m.ml[idx], intensity=intensity)
         _add(diffuse, visible, term)
     if plan.specular:
-        term = shading.specular(
+        specular_term = shading.blinn_specular if plan.blinn else shading.specular
+        term = specular_term(
             c,
             pick(at.normal, visible),
             _columns(light.to_light, visible),
@@ -434,9 +435,10 @@ def _add_area_light(m, mat, color, at, light, cos_nl, visible, passed, plan, ter
     if plan.specular:
         normal, view = at.normal[:, block], at.view[:, block]
         to_view = vecmath.dot(light.to_light.reshape(3, n, -1), view[:, None, :])
-        shape = shading.highlight_of_cosines(
-            cos_nl, to_view, vecmath.dot(normal, view), msp=m.msp[idx]
+        shape_of = (
+            shading.blinn_highlight_of_cosines if plan.blinn else shading.highlight_of_cosines
         )
+        shape = shape_of(cos_nl, to_view, vecmath.dot(normal, view), msp=m.msp[idx])
         highlight = (weight * shape).sum(axis=0)
         term = shading.specular_color(c, msm=m.msm[idx]) * light.intensity
         specular[:, block] += m.ms[idx] * term * highlight

@@ -54,6 +54,10 @@ class Plan:
     exhaustive : bool
         Also skip nothing ray by ray: shadow rays from every hit to every light,
         bounces from every hit (with weight 0 where ``mr = 0``).
+    blinn : bool
+        Draw highlights with Blinn's half vector instead of the contract's
+        mirror vector: only the catalogued mistake ``blinn-specular`` sets it
+        (:mod:`raytracer.mistakes`).
     """
 
     ambient: bool
@@ -67,6 +71,7 @@ class Plan:
     transmission: bool = False
     transparent_shadows: bool = False
     exhaustive: bool = False
+    blinn: bool = False
 
     @property
     def effects(self) -> list[str]:
@@ -74,7 +79,7 @@ class Plan:
         names = ["camera"]
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("depth", "exhaustive"):
+            if f.name in ("depth", "exhaustive", "blinn"):
                 continue
             if f.name in ("directional", "point", "area", "spot"):
                 if value:

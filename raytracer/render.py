@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from raytracer import mistakes
 from raytracer.aggregate import Aggregate
 from raytracer.camera import BLOCK, Tile
 from raytracer.errors import RenderWarning
@@ -127,6 +128,14 @@ def render_full(
     """
     started = time.perf_counter()
     settings = RenderSettings.of(settings, **options)
+    if (
+        terms
+        and settings.mistake is not None
+        and mistakes.lookup(settings.mistake).stage == "image"
+    ):
+        raise ValueError(
+            f"the mistake {settings.mistake} changes the finished image: it has no per-term images"
+        )
     stats = Stats()
     job = prepare_job(scene, settings, terms=terms, stats=stats)
     plan = job.plan
@@ -145,6 +154,8 @@ def render_full(
                 for name in TERMS:
                     term_images[name][rows, cols] = images[name]
             stats.merge(tile_stats)
+    if settings.mistake is not None:
+        image = mistakes.finish(settings.mistake, image)
     if term_images is not None:
         term_images["beauty"] = image
     return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
@@ -175,11 +186,16 @@ def prepare_job(
     world = as_world(scene).astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
-    plan = make_plan(world, settings)
+    build = Aggregate
+    if settings.mistake is None:
+        plan = make_plan(world, settings)
+    else:
+        # A catalogued bug: a changed world, plan or aggregate (raytracer.mistakes).
+        world, plan, build = mistakes.prepare(settings.mistake, world, settings)
     stats = stats if stats is not None else Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
-        aggregate = Aggregate(world, accelerate=settings.accelerate)
+        aggregate = build(world, accelerate=settings.accelerate)
         if plan.transparent_shadows:
             aggregate.by_opacity(world.materials.mt)
     return _Job(world, aggregate, plan, settings, terms)

@@ -58,6 +58,10 @@ class RenderSettings:
     exhaustive : bool
         Run every pass and trace every ray whatever the scene needs (for
         measuring what the effects plan saves). The image is the same.
+    mistake : str or None
+        Render a catalogued bug instead of the contract (a name of
+        :data:`raytracer.mistakes.MISTAKES`, e.g. ``"no-shadows"``); None, the
+        default, renders the contract.
 
     Examples
     --------
@@ -83,6 +87,7 @@ class RenderSettings:
     transmission: bool = True
     accelerate: bool | None = None
     exhaustive: bool = False
+    mistake: str | None = None
     # Derived once from the fields above.
     width: int = field(init=False, repr=False, compare=False)
     height: int = field(init=False, repr=False, compare=False)
@@ -111,6 +116,10 @@ class RenderSettings:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
         if self.memory is not None and int(self.memory) < 1:
             raise ValueError(f"memory must be a positive number of bytes, got {self.memory}")
+        if self.mistake is not None:
+            from raytracer.mistakes import lookup  # only when asked: the table imports a lot
+
+            lookup(self.mistake)  # ValueError listing the names
         normal = {
             "size": (width, height),
             "spp": spp,

@@ -202,6 +202,61 @@ def specular(
     return ms * specular_color(color, msm=msm) * intensity * shape
 
 
+def blinn_highlight(normal: NDArray, to_light: NDArray, view: NDArray, *, msp: NDArray) -> NDArray:
+    """Blinn's highlight shape, ``max(n.h, 0)^msp`` with ``h = normalize(l - u)``.
+
+    Not the contract's (that is :func:`highlight`): the catalogued mistake
+    ``blinn-specular`` (:mod:`raytracer.mistakes`) draws with it.
+
+    Examples
+    --------
+    >>> n = np.array([[0.0], [0.0], [1.0]])
+    >>> float(blinn_highlight(n, n, -n, msp=np.array(8.0))[0])
+    1.0
+    """
+    half, _ = vecmath.safe_normalize(to_light - view)
+    cosine = np.clip(vecmath.dot(normal, half), 0.0, 1.0)
+    with np.errstate(under="ignore"):
+        return np.power(cosine, msp)
+
+
+def blinn_highlight_of_cosines(
+    cos_nl: NDArray, cos_lu: NDArray, cos_nu: NDArray, *, msp: NDArray
+) -> NDArray:
+    """:func:`blinn_highlight` from the three cosines of :func:`highlight_of_cosines`.
+
+    ``n.h = (n.l - n.u) / |l - u|`` and ``|l - u|^2 = 2 - 2 l.u``.
+
+    Examples
+    --------
+    >>> n, l, u = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.0, 0.8]), np.array([0.6, 0.0, -0.8])
+    >>> float(blinn_highlight_of_cosines(n @ l, l @ u, n @ u, msp=np.array(1.0)).round(12))
+    1.0
+    """
+    length = np.sqrt(np.maximum(2.0 - 2.0 * cos_lu, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cosine = np.where(length > 0, (cos_nl - cos_nu) / length, 0.0)
+    cosine = np.clip(cosine, 0.0, 1.0)
+    with np.errstate(under="ignore"):
+        return np.power(cosine, msp)
+
+
+def blinn_specular(
+    color: NDArray,
+    normal: NDArray,
+    to_light: NDArray,
+    view: NDArray,
+    *,
+    ms: NDArray,
+    msm: NDArray,
+    msp: NDArray,
+    intensity: NDArray,
+) -> NDArray:
+    """:func:`specular` with Blinn's highlight (:func:`blinn_highlight`), not Phong's."""
+    shape = blinn_highlight(normal, to_light, view, msp=msp)
+    return ms * specular_color(color, msm=msm) * intensity * shape
+
+
 def phong(
     color: NDArray,
     normal: NDArray,

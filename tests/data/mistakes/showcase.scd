@@ -1,0 +1,28 @@
+# Every catalogued mistake shows here (tests/test_mistakes.py, tests/check/): an ambient light, a
+# directional sun from above in front, a point lamp with falloff casting shadows on a floor, a
+# glossy red ball with a tinted highlight, a mirror ball, a squashed blue ellipsoid and a glass ball.
+(Material floor (color .8 .8 .7) (ma .3) (ml .6) (ms 0) (msp 1) (msm 0) (mr 0))
+(Material red (color .9 .2 .1) (ma .25) (ml .5) (ms .6) (msp 12) (msm .7) (mr 0))
+(Material chrome (color .8 .8 .9) (ma .1) (ml .2) (ms .4) (msp 30) (msm 0) (mr .6))
+(Material blue (color .2 .3 .9) (ma .25) (ml .6) (ms .5) (msp 10) (msm .2) (mr 0))
+(Material glass (color .9 .9 .9) (ma .05) (ml .1) (ms .4) (msp 40) (msm 0) (mr .1) (mt .8) (mtn 1.5))
+(Sphere ground (radius 100) (material floor))
+(Sphere ball (radius 1) (material red))
+(Sphere mirror (radius 1) (material chrome))
+(Sphere egg (radius 1) (material blue))
+(Sphere bead (radius 1) (material glass))
+(Light amb (type 0) (color .25 .25 .25))
+(Light sun (type 1) (color .45 .45 .45))
+(Light lamp (type 2) (color 6 6 6) (falloff 1) (deaddistance 1))
+(Camera eye (l -.5) (r .5) (b -.5) (t .5) (n 1))
+(G world
+    (I cam eye)
+    (I a amb)
+    (I s sun (R -50 1 0 0) (R 25 0 1 0))
+    (I l lamp (T 3 5 -2))
+    (I fl ground (T 0 -101 -6))
+    (I b ball (T -1.3 0 -5.5))
+    (I m mirror (T 1.3 0 -6))
+    (I e egg (S 1.1 .45 .6) (R 30 0 0 1) (T 0 1.6 -7))
+    (I g bead (S .45 .45 .45) (T .2 -.5 -4)))
+(Render world)
