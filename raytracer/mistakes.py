@@ -113,6 +113,23 @@ def no_falloff(world: World, settings: RenderSettings) -> World:
     )
 
 
+def no_falloff_except_area(world: World, settings: RenderSettings) -> World:
+    """Point and spot lights are not attenuated by distance; area lights' samples still are.
+
+    The other reading of ``no-falloff`` (the entry names point and spot lights
+    only): :mod:`raytracer.check` tries both.
+    """
+    L = world.lights
+    return replace(
+        world,
+        lights=replace(
+            L,
+            point_falloff=np.zeros_like(L.point_falloff),
+            spot_falloff=np.zeros_like(L.spot_falloff),
+        ),
+    )
+
+
 def specular_always_white(world: World, settings: RenderSettings) -> World:
     """The specular colour is white, `S = (1,1,1)`, whatever `msm` says.
 
