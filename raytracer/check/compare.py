@@ -67,7 +67,9 @@ def read_image(path: str | Path) -> tuple[NDArray, NDArray | None]:
             return to_8bit(linear), linear
         import imageio.v3 as iio
 
-        image = np.asarray(iio.imread(path))
+        # From bytes: imageio leaves the file open when no plugin can read it.
+        data = path.read_bytes()
+        image = np.asarray(iio.imread(data, extension=path.suffix.lower() or None))
     except UnusableImage:
         raise
     except Exception as error:  # every reader's failure is one kind here
