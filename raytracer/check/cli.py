@@ -11,8 +11,10 @@ import argparse
 import json
 import re
 import sys
+import warnings
 from pathlib import Path
 
+from raytracer import limits
 from raytracer.errors import SceneError
 
 EXIT_PASS, EXIT_FAIL, EXIT_UNUSABLE = 0, 1, 2
@@ -77,11 +79,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--opaque", action="store_true", help="the contract render with --opaque")
     p.add_argument("--smooth", action="store_true", help="the contract render with --smooth")
     p.add_argument(
+        "--skip-unknown",
+        action="store_true",
+        help="skip unknown top-level commands with a warning, as for rendering",
+    )
+    p.add_argument(
         "--workers",
         type=int,
-        default=1,
+        default=limits.usable_cores(),
         metavar="N",
-        help="processes rendering the contract image and the mistakes (default: 1)",
+        help="processes rendering the contract image and the mistakes; the images are the "
+        f"same for any N (default: all cores, here {limits.usable_cores()})",
     )
     p.add_argument(
         "--json", type=Path, default=None, metavar="OUT", help="write the result as JSON"
@@ -99,13 +107,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the checker; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    with warnings.catch_warnings():  # restores the warning hooks afterwards
+        warnings.showwarning = _show_warning
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Check one image as ``args`` say; returns the exit status."""
     from raytracer.check import UnusableImage, check
     from raytracer.check.report import write_report
     from raytracer.scene import load_scene
     from raytracer.settings import RenderSettings
     from raytracer.world import flatten
 
-    args = build_parser().parse_args(argv)
     try:
         settings = RenderSettings(
             spp=args.spp,
@@ -115,7 +130,11 @@ def main(argv: list[str] | None = None) -> int:
             workers=args.workers,
         )
         scene = load_scene(
-            args.scene, time=args.time, dialect=args.dialect, include_path=args.include_path
+            args.scene,
+            time=args.time,
+            dialect=args.dialect,
+            include_path=args.include_path,
+            skip_unknown=args.skip_unknown,
         )
         world = flatten(scene, smooth=args.smooth)
         options = {} if args.size is None else {"size": args.size}
@@ -137,3 +156,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         print(f"{args.image}: {result.summary()}")
     return EXIT_PASS if result.passed else EXIT_FAIL
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A scene's warnings as one line each: ``file:line:col: warning: message``."""
+    text = str(message)
+    match = re.match(r"^([^\n]*?:\d+:\d+): (.*)$", text, flags=re.DOTALL)
+    text = f"{match[1]}: warning: {match[2]}" if match else f"raytracer.check: warning: {text}"
+    print(text, file=sys.stderr if file is None else file)

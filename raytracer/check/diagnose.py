@@ -14,12 +14,14 @@ with S, C, M the student's, the contract's and the mistake's 8-bit images: 1
 when the mistake's render is the student's image to one level everywhere, 0
 when it is no closer than the contract render, negative when further. The
 dead zone of one level makes the score blind to the rounding by which two
-implementations of the same mistake differ. The score of a noisy mistake is also worked out on
-the images blurred (a Gaussian of ``BLUR_SIGMA`` pixels) and the larger kept:
-a mistake whose pattern is noise (``no-ray-offset``'s acne, :data:`NOISY`)
-matches another implementation's in its local density (up to a factor,
-:func:`explained_density`), not pixel by pixel. Only mistakes with
-a positive score are listed.
+implementations of the same mistake differ. The score of a noisy mistake
+(:data:`NOISY`: ``no-ray-offset``'s acne) is also worked out on the images
+blurred (a Gaussian of ``BLUR_SIGMA`` pixels), and the larger kept: acne matches
+another implementation's in its local density (up to a factor,
+:func:`explained_density`), not pixel by pixel; the blurred score counts only
+as far as the student's difference is as fine-grained as the mistake's (a
+smooth darkening is not acne). Only mistakes that explain at least 1% of the
+difference (:data:`MIN_SCORE`) are listed.
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ from raytracer.world import World
 
 # Blur of the second comparison, in pixels: acne is a pattern of single pixels.
 BLUR_SIGMA = 2.0
+
+# The least score of a listed mistake: it explains at least 1% of the difference.
+MIN_SCORE = 0.01
 
 # Mistakes whose pattern is noise: they are compared blurred too.
 NOISY = frozenset({"no-ray-offset"})
@@ -188,7 +193,7 @@ def diagnose(
     Returns
     -------
     ranked : list of Candidate
-        Mistakes with a positive score, best first (each once, at its best reading).
+        Mistakes scoring at least :data:`MIN_SCORE`, best first (each once, at its best reading).
     indistinguishable : list of str
         Mistakes whose every render passes against the contract render.
     """
@@ -204,6 +209,7 @@ def diagnose(
         candidate = Candidate(name, value, render8)
         if name not in best or candidate.score > best[name].score:
             best[name] = candidate
-    ranked = sorted((c for c in best.values() if c.score > 0), key=lambda c: (-c.score, c.name))
+    listed = (c for c in best.values() if c.score >= MIN_SCORE)
+    ranked = sorted(listed, key=lambda c: (-c.score, c.name))
     hidden = [name for name in mistakes.NAMES if name not in visible]
     return ranked, hidden
