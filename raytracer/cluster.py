@@ -358,8 +358,13 @@ class _Frames:
             self.slots.release()
             seconds = time.perf_counter() - frame.started
             workers = tuple(sorted(frame.workers))
+            image = frame.image
+            if self.settings.mistake is not None:  # as render_full does
+                from raytracer.mistakes import finish
+
+                image = finish(self.settings.mistake, image)
             yield Frame(
-                frame.index, frame.time, frame.image, frame.stats, frame.job.plan, seconds, workers
+                frame.index, frame.time, image, frame.stats, frame.job.plan, seconds, workers
             )
 
     def _next_event(self):

@@ -178,5 +178,8 @@ def flip(reference8: NDArray, student8: NDArray) -> float | None:
         return None
     reference = reference8.astype(np.float32) / 255.0
     student = student8.astype(np.float32) / 255.0
-    _, mean, _ = flip_evaluator.evaluate(reference, student, "LDR")
+    try:
+        _, mean, _ = flip_evaluator.evaluate(reference, student, "LDR")
+    except (TypeError, ValueError, RuntimeError):  # another version's interface: no number
+        return None
     return float(mean)
