@@ -71,6 +71,22 @@ def test_no_shadows_also_lets_all_light_through_glass():
     np.testing.assert_allclose(floor, unshadowed[-4:], atol=1e-12)
 
 
+def test_no_shadows_lights_every_point_of_an_area_light_too():
+    lamp = "(Light lamp (type 2) (color 3 3 3) (falloff 1) (deaddistance 1))"
+    panel = "(Light lamp (type 3) (color 3 3 3) (falloff 1) (deaddistance 1) (size 1.5))"
+    text = PLAIN.replace(lamp, panel)
+
+    def terms(scene_text, **options):
+        scene = raytracer.parse_scene(scene_text)
+        return raytracer.render_terms(scene, size=SIZE, light_samples=9, **options)
+
+    mistaken, correct = terms(text, mistake="no-shadows"), terms(text)
+    unshadowed = terms(text.replace("(I b ball (T 0 0 -5.5))", ""))
+    floor = (mistaken["ambient"] == unshadowed["ambient"]).all(axis=2)  # the ball not in front
+    assert np.abs(correct["beauty"] - unshadowed["beauty"])[floor].max() > 0.05  # a shadow
+    np.testing.assert_array_equal(mistaken["beauty"][floor], unshadowed["beauty"][floor])
+
+
 @pytest.mark.parametrize(
     ("name", "edit"),
     [
