@@ -183,10 +183,11 @@ def samples_at_corners(world: World, settings: RenderSettings) -> World:
 
 
 class LinearNormalEllipsoids(Ellipsoids):
-    """Ellipsoids whose shading normal is ``normalize(M3 n_obj)``, not the inverse transpose.
+    """Ellipsoids whose normal is ``normalize(M3 n_obj)``, not the inverse transpose.
 
-    Spawned rays still leave along the true geometric normal (the hit record's
-    ``geometric``, as for a smooth-shaded mesh), so only the shading changes.
+    It is their only normal, as in a student's renderer: it shades, it tells
+    which side a ray arrives from, and spawned rays leave along it (by the
+    correct error band, which along a tilted normal may not clear the surface).
     """
 
     def select(self, which: NDArray) -> LinearNormalEllipsoids:
@@ -195,14 +196,14 @@ class LinearNormalEllipsoids(Ellipsoids):
         return LinearNormalEllipsoids(part.ids, part.world_cm, part.object_cm, part.material)
 
     def surface(self, prims, origins, directions, t) -> Surface:
-        """The correct hit record with the normal replaced by ``normalize(M3 n_obj)``."""
+        """The correct hit point and band with the normal ``normalize(M3 n_obj)``."""
         world_from_object = self._maps(self.world_cm, prims)
         object_from_world = self._maps(self.object_cm, prims)
         right = ellipsoids.surface(world_from_object, object_from_world, origins, directions, t)
         # On the unit sphere the object-space normal is the point itself.
         p_obj = vecmath.transform_points(object_from_world, right.point)
         wrong, _ = vecmath.safe_normalize(vecmath.transform_vectors(world_from_object, p_obj))
-        return Surface(point=right.point, normal=wrong, band=right.band, geometric=right.normal)
+        return Surface(point=right.point, normal=wrong, band=right.band)
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,9 @@ implementations of the same mistake differ. The score of a noisy mistake
 blurred (a Gaussian of ``BLUR_SIGMA`` pixels), and the larger kept: acne matches
 another implementation's in its local density (up to a factor,
 :func:`explained_density`), not pixel by pixel; the blurred score counts only
-as far as the student's difference is as fine-grained as the mistake's (a
-smooth darkening is not acne). Only mistakes that explain at least 1% of the
-difference (:data:`MIN_SCORE`) are listed.
+as far as the student's difference is as speckled as the mistake's (its share of
+energy off a 3x3 median, :func:`speckle`: a smooth darkening is not acne). Only
+mistakes that explain at least 1% of the difference (:data:`MIN_SCORE`) are listed.
 """
 
 from __future__ import annotations
@@ -46,6 +46,9 @@ MIN_SCORE = 0.01
 
 # Mistakes whose pattern is noise: they are compared blurred too.
 NOISY = frozenset({"no-ray-offset"})
+# How much less speckled than the mistake's own render a student's difference may be
+# and still count as that noise in full: another renderer's acne may come in clumps.
+SPECKLE_SLACK = 3.0
 
 # Other readings of a catalogue entry that an implementation may have made; a
 # mistake's score is the best over its readings.
@@ -147,18 +150,11 @@ def score(student8: NDArray, correct8: NDArray, mistake8: NDArray, *, noisy: boo
         return gaussian(x, sigma=BLUR_SIGMA, channel_axis=2, preserve_range=True)
 
     blurred = explained_density(blur(s), blur(c), blur(m))
-    # Only a difference that is noise like the mistake's may be explained by its
-    # density: the share of its energy above the blur's frequencies must be as
-    # high, to a factor of 2 (a smooth darkening, such as no-ambient's, has next to none).
-    likeness = min(1.0, 2 * _fine_share(s - c, blur) / max(_fine_share(m - c, blur), 1e-12))
+    # Only a difference that is speckled like the mistake's may be explained by its
+    # density: a smooth change (a light gone, no-ambient's darkening) has next to no
+    # energy off its 3x3 median, acne a large share (clumpier acne a smaller one).
+    likeness = min(1.0, SPECKLE_SLACK * speckle(s - c) / max(speckle(m - c), 1e-12))
     return max(sharp, blurred * likeness)
-
-
-def _fine_share(d: NDArray, blur: Callable[[NDArray], NDArray]) -> float:
-    """Share of the energy of a difference image in detail finer than ``blur`` keeps."""
-    total = float(np.sum(d * d))
-    fine = d - blur(d)
-    return 0.0 if total == 0 else float(np.sum(fine * fine)) / total
 
 
 def explained_density(student: NDArray, correct: NDArray, mistake: NDArray) -> float:
@@ -174,6 +170,21 @@ def explained_density(student: NDArray, correct: NDArray, mistake: NDArray) -> f
     norm = float(np.sum(e * e))
     a = 1.0 if norm == 0 else float(np.clip(np.sum(d * e) / norm, 0.0, 2.0))
     return explained(student, correct, correct + a * e)
+
+
+def speckle(d: NDArray) -> float:
+    """Share of the energy of an ``(H, W, 3)`` difference image off its 3x3 median.
+
+    The median keeps edges and smooth changes and removes isolated pixels, so the
+    share is near 0 for a change of shading or geometry and large for noise.
+    """
+    from scipy.ndimage import median_filter  # scikit-image's own dependency
+
+    total = float(np.sum(d * d))
+    if total == 0:
+        return 0.0
+    fine = d - median_filter(d, size=(3, 3, 1), mode="nearest")
+    return float(np.sum(fine * fine)) / total
 
 
 def diagnose(
