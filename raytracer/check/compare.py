@@ -43,8 +43,8 @@ def read_image(path: str | Path) -> tuple[NDArray, NDArray | None]:
     Parameters
     ----------
     path : str or Path
-        ``.png``, ``.jpg``, ``.ppm`` and whatever else imageio reads (8-bit; an
-        alpha channel is dropped, grey is repeated), or ``.npy``: an
+        ``.png``, ``.jpg``, ``.ppm`` and whatever else imageio reads (8-bit, or
+        16-bit scaled to 8; an alpha channel is dropped, grey is repeated), or ``.npy``: an
         ``(H, W, 3)`` float image, the renderer's unclipped output.
 
     Returns
@@ -76,6 +76,8 @@ def read_image(path: str | Path) -> tuple[NDArray, NDArray | None]:
         raise UnusableImage(f"{path}: cannot read the image ({error})") from None
     if image.ndim == 2:
         image = np.repeat(image[:, :, None], 3, axis=2)
+    if image.dtype == np.uint16:  # a 16-bit PNG: to 8 bits, as its writer scaled it
+        image = np.rint(image / 257.0).astype(np.uint8)
     if image.ndim != 3 or image.shape[2] not in (3, 4) or image.dtype != np.uint8:
         raise UnusableImage(
             f"{path}: expected an 8-bit RGB image, got shape {image.shape} of {image.dtype}"

@@ -54,7 +54,8 @@ def report_image(result) -> NDArray:
         best = result.mistakes[0]
         panels.append((f"{best.name} ({best.score:.2f})", best.render8))
     else:
-        panels.append(("no mistake explains it", np.zeros_like(reference8)))
+        label = "a pass: nothing to explain" if result.passed else "no mistake explains it"
+        panels.append((label, np.zeros_like(reference8)))
     height = reference8.shape[0]
     factor = max(1, -(-MIN_PANEL // height))
     return np.concatenate([_labelled(label, image, factor) for label, image in panels], axis=1)
