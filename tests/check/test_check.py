@@ -112,6 +112,30 @@ def test_mistakes_that_cannot_show_are_indistinguishable_and_never_ranked(plain)
     assert check(plain, rendered(plain, mistake="no-reflection")).passed
 
 
+def test_no_falloff_is_found_in_either_reading_for_area_lights(plain):
+    from raytracer import mistakes
+    from raytracer.check.diagnose import score
+    from raytracer.settings import RenderSettings
+
+    text = (DATA / "plain.scd").read_text()
+    lamp = "(Light lamp (type 2) (color 3 3 3) (falloff 1) (deaddistance 1))"
+    dim = "(Light lamp (type 2) (color 1 1 1) (falloff 1) (deaddistance 1))"
+    panel = " (Light panel (type 3) (color 4 4 4) (falloff 2) (size 1))"
+    text = text.replace(lamp, dim + panel).replace("(I l lamp", "(I p panel (T -2 3 -3)) (I l lamp")
+    world = raytracer.flatten(raytracer.parse_scene(text))
+    settings = RenderSettings(size=SIZE, light_samples=4)
+    # The entry's other reading: area lights keep their falloff.
+    other = mistakes.no_falloff_except_area(world, settings)
+    first = rendered(world, light_samples=4, mistake="no-falloff")
+    assert score(rendered(other, light_samples=4), rendered(world, light_samples=4), first) < 0
+    for image in (
+        rendered(world, light_samples=4, mistake="no-falloff"),
+        rendered(other, light_samples=4),
+    ):
+        result = check(world, image, light_samples=4)
+        assert result.mistakes[0].name == "no-falloff" and result.mistakes[0].score > 0.9
+
+
 def test_float_images_are_checked_as_their_8_bit_output(showcase):
     correct = raytracer.render(showcase, size=SIZE)
     assert check(showcase, correct).passed
