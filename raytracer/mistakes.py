@@ -21,7 +21,14 @@ Decisions where the catalogue leaves a choice:
 
 * ``no-falloff`` also drops the falloff of area lights' samples: the contract
   (section 8) makes each sample a point light, and the buggy point light is the
-  one a student's area light reuses.
+  one a student's area light reuses. :func:`no_falloff_except_area` is the other
+  reading, which :mod:`raytracer.check` tries too.
+* ``normals-not-inverse-transpose`` makes the wrong normal the ellipsoid's only
+  one (shading, the side a ray arrives from, where spawned rays leave), as a
+  student's renderer has it.
+* ``no-ray-offset`` keeps every other rule of the contract's spawned rays: a
+  point light's shadow ray still runs from the light to the point (and may
+  meet the surface the point is on, which is the acne).
 * ``gamma-encoded`` encodes the float image, so a ``.npy`` output holds the
   encoded values (not clipped) and the 8-bit outputs clip and round them as
   usual. Per-term images do not add up to an encoded image:
@@ -75,6 +82,10 @@ class Mistake:
     name: str
     stage: str
     make: Callable[..., Any]
+
+    def __post_init__(self) -> None:
+        if self.stage not in STAGES:
+            raise ValueError(f"{self.name}: stage {self.stage!r} is not one of {STAGES}")
 
     @property
     def entry(self) -> str:
