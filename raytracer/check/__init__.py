@@ -92,7 +92,10 @@ class CheckResult:
             "flip": d.flip,
             "terms": self.terms.scales,
             "terms_explained": self.terms.explained,
-            "residual_at": self.terms.residual_at,
+            "residual_at": {
+                name: {"share": share, "area": area}
+                for name, (share, area) in self.terms.residual_at.items()
+            },
             "mistakes": [{"name": c.name, "score": c.score} for c in self.mistakes],
             "indistinguishable": self.indistinguishable,
         }

@@ -9,7 +9,8 @@ so 0 is a value, not a clip). ``a_k = 1`` for every k is the contract; a
 student who doubled the highlight gets ``specular ~ 2``. The *explained* share
 is ``1 - |s - fit|^2 / |s - reference|^2``: how much of the difference from
 the reference the scaled terms account for; the residual's place is the term
-that dominates (is largest at) the pixels holding most of the residual.
+whose pixels hold it most densely (its share of the residual over their share of
+the image), e.g. "on the specular term (70% of it on 4% of the image)".
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from raytracer.integrator import TERMS
 
 # Where no term is above this (linear colour), a pixel is background.
 BACKGROUND = 1e-6
+# A term reaches a pixel where it adds more than this (linear colour): 1/255.
+REACHES = 1 / 255
 
 
 @dataclass(frozen=True)
@@ -37,14 +40,17 @@ class TermFit:
     explained : float or None
         Share of the squared difference from the reference that the fit
         explains; None where there is no difference.
-    residual_at : dict of str to float
-        Share of the fit's squared residual on the pixels each term dominates
-        (and ``"background"``, where every term is 0), largest first.
+    residual_at : dict of str to (float, float)
+        Per term, ``(share, area)``: the share of the fit's squared residual on
+        the pixels the term reaches (more than 1/255 in some channel) and their
+        share of the image; ``"background"`` for the pixels no term reaches.
+        Most concentrated (share over area) first, among places holding at
+        least half of the residual, then the others.
     """
 
     scales: dict[str, float | None]
     explained: float | None
-    residual_at: dict[str, float]
+    residual_at: dict[str, tuple[float, float]]
 
     def summary(self) -> str:
         """One line, e.g. ``specular x2.00; explains 99% of the difference; ...``."""
@@ -57,9 +63,12 @@ class TermFit:
         if self.explained is not None:
             text += f"; explains {100 * max(self.explained, 0.0):.0f}% of the difference"
         if self.residual_at:
-            where, share = next(iter(self.residual_at.items()))
-            place = "the background" if where == "background" else f"where {where} dominates"
-            text += f"; the residual sits {place} ({100 * share:.0f}%)"
+            where, (share, area) = next(iter(self.residual_at.items()))
+            place = "on the background" if where == "background" else f"on the {where} term"
+            text += (
+                f"; the residual sits {place} ({100 * share:.0f}% of it on {100 * area:.0f}%"
+                " of the image)"
+            )
         return text
 
 
@@ -113,18 +122,24 @@ def fit_terms(
     return TermFit(scales, explained, _residual_at(terms, residual))
 
 
-def _residual_at(terms: dict[str, NDArray], residual: NDArray) -> dict[str, float]:
-    """Share of the residual's energy on the pixels each term dominates, largest first."""
+def _residual_at(terms: dict[str, NDArray], residual: NDArray) -> dict[str, tuple[float, float]]:
+    """``(share, area)`` of the residual's energy per term's pixels (see :class:`TermFit`)."""
     energy = np.sum(residual**2, axis=2)
     total = float(energy.sum())
     if total == 0:
         return {}
-    stack = np.stack([np.sum(terms[name], axis=2) for name in TERMS])
-    dominant = np.argmax(stack, axis=0)
-    background = stack.max(axis=0) <= BACKGROUND
-    shares = {
-        name: float(energy[(dominant == k) & ~background].sum()) / total
-        for k, name in enumerate(TERMS)
+    places = {name: (terms[name] > REACHES).any(axis=2) for name in TERMS}
+    places["background"] = ~np.any(
+        np.stack([(terms[name] > BACKGROUND).any(axis=2) for name in TERMS]), axis=0
+    )
+    found = {
+        name: (float(energy[where].sum()) / total, float(where.mean()))
+        for name, where in places.items()
+        if where.any()
     }
-    shares["background"] = float(energy[background].sum()) / total
-    return dict(sorted(((k, v) for k, v in shares.items() if v > 0), key=lambda kv: -kv[1]))
+
+    def order(item):
+        share, area = item[1]
+        return (share < 0.5, -share / area)
+
+    return dict(sorted(found.items(), key=order))

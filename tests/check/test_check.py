@@ -153,6 +153,13 @@ def test_the_term_fit_reads_a_doubled_highlight(showcase):
     assert "specular x2.00" in result.terms.summary()
 
 
+def test_the_residual_of_a_highlight_bug_sits_on_the_highlights(showcase):
+    result = check(showcase, rendered(showcase, mistake="blinn-specular"))
+    where, (share, area) = next(iter(result.terms.residual_at.items()))
+    assert where == "specular" and share > 0.5 and area < 0.1
+    assert "on the specular term" in result.terms.summary()
+
+
 def test_a_size_other_than_the_asked_one_is_refused(showcase):
     from raytracer.check import UnusableImage
 
