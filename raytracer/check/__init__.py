@@ -4,7 +4,8 @@
 size, compares the two in 8 bits and answers three questions:
 
 * **the verdict** (:mod:`.compare`): ``pass`` where every channel is within
-  1/255 outside at most ``max(4, 0.1%)`` of the pixels, else ``fail``; with the
+  1/255 outside at most ``max(4, 0.1%)`` of the pixels, not counting those the
+  contract leaves undecided (:mod:`.stability`), else ``fail``; with the
   share of pixels off, the largest and mean error, SSIM and (where installed)
   FLIP;
 * **the terms** (:mod:`.terms`): the least-squares scale of each Phong term
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 
 from raytracer.check.compare import Difference, UnusableImage, difference, read_image
 from raytracer.check.diagnose import Candidate, diagnose
+from raytracer.check.stability import unstable_pixels
 from raytracer.check.terms import TermFit, fit_terms
 from raytracer.film import to_8bit
 from raytracer.scene.model import Scene
@@ -86,6 +88,7 @@ class CheckResult:
             "pixels_off": d.pixels_off,
             "pixels_off_count": d.pixels_off_count,
             "pixels_allowed": d.allowed,
+            "pixels_excused": d.excused,
             "max_error": d.max_error,
             "mean_error": d.mean_error,
             "ssim": d.ssim,
@@ -106,7 +109,8 @@ class CheckResult:
         pixels = self.student8.shape[0] * self.student8.shape[1]
         first = (
             f"{self.verdict}: {d.pixels_off_count} of {pixels} pixels off by more than 1/255"
-            f" ({100 * d.pixels_off:.2f}%; a pass allows {d.allowed});"
+            f" ({100 * d.pixels_off:.2f}%; {d.excused} of them undecided by the contract;"
+            f" a pass allows {d.allowed});"
             f" max error {255 * d.max_error:.0f}/255, mean {255 * d.mean_error:.2f}/255"
         )
         if d.ssim is not None:
@@ -171,7 +175,12 @@ def check(
     world = as_world(scene)
     terms = render_terms(world, settings)
     reference = terms["beauty"]
-    diff = difference(to_8bit(reference), student8)
+    reference8 = to_8bit(reference)
+    diff, unstable = difference(reference8, student8), None
+    if not diff.passed:
+        # Only now: four more renders find the pixels two correct renderers may differ in.
+        unstable = unstable_pixels(world, settings, reference8)
+        diff = difference(reference8, student8, unstable)
     if linear is None:
         fit = fit_terms(terms, student8 / 255.0, clipped=student8 == 255)
     else:
@@ -180,7 +189,7 @@ def check(
         # Nothing to explain, and the mistakes are not rendered (a folder of good
         # images costs one render each).
         return CheckResult("pass", diff, fit, [], None, reference, student8, settings)
-    ranked, hidden = diagnose(world, settings, reference, student8)
+    ranked, hidden = diagnose(world, settings, reference, student8, unstable)
     return CheckResult("fail", diff, fit, ranked, hidden, reference, student8, settings)
 
 

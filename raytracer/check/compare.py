@@ -5,9 +5,11 @@ contract render is quantised exactly as the renderer writes a ``.png``
 (``round(clip(c, 0, 1) * 255)``, :func:`raytracer.film.to_8bit`), and a
 student's ``.npy`` (float) image is quantised the same way.
 
-The pass rule (:func:`verdict`): a pixel is *off* when any of its channels
-differs by more than ``TOLERANCE`` (1/255); the image passes when at most
-``max(MIN_ALLOWED, ALLOWED_FRACTION x pixels)`` pixels are off. One level of
+The pass rule (:attr:`Difference.passed`): a pixel is *off* when any of its
+channels differs by more than ``TOLERANCE`` (1/255); the image passes when at
+most ``max(MIN_ALLOWED, ALLOWED_FRACTION x pixels)`` pixels are off, not
+counting those the contract leaves undecided (:mod:`raytracer.check.stability`:
+a millionth of a pixel's move of the samples changes them). One level of
 slack absorbs rounding at the ``x.5`` boundaries of 8-bit quantisation, where
 two correct renderers may round a value computed in another order either way;
 the few pixels beyond absorb samples that graze a silhouette or a shadow edge,
@@ -101,9 +103,11 @@ def off_pixels(a8: NDArray, b8: NDArray) -> NDArray:
     return (np.abs(a8.astype(np.int16) - b8.astype(np.int16)) > TOLERANCE).any(axis=2)
 
 
-def matches(a8: NDArray, b8: NDArray) -> bool:
-    """Whether two 8-bit images are equal under the pass rule."""
+def matches(a8: NDArray, b8: NDArray, unstable: NDArray | None = None) -> bool:
+    """Whether two 8-bit images are equal under the pass rule (``unstable`` pixels not counted)."""
     off = off_pixels(a8, b8)
+    if unstable is not None:
+        off &= ~unstable
     return int(off.sum()) <= allowed_pixels(off.size)
 
 
@@ -118,6 +122,9 @@ class Difference:
     pixels_off_count : int
     allowed : int
         Pixels the pass rule allows off.
+    excused : int
+        Pixels off that the contract leaves undecided
+        (:func:`raytracer.check.stability.unstable_pixels`): not counted.
     max_error, mean_error : float
         Largest and mean absolute channel difference, as a fraction of 1.
     ssim : float or None
@@ -133,15 +140,21 @@ class Difference:
     mean_error: float
     ssim: float | None
     flip: float | None
+    excused: int = 0
 
     @property
     def passed(self) -> bool:
-        """The pass rule: at most :attr:`allowed` pixels off."""
-        return self.pixels_off_count <= self.allowed
+        """The pass rule: at most :attr:`allowed` pixels off, the excused ones not counted."""
+        return self.pixels_off_count - self.excused <= self.allowed
 
 
-def difference(reference8: NDArray, student8: NDArray) -> Difference:
-    """The numbers of :class:`Difference` for two ``(H, W, 3)`` uint8 images."""
+def difference(
+    reference8: NDArray, student8: NDArray, unstable: NDArray | None = None
+) -> Difference:
+    """The numbers of :class:`Difference` for two ``(H, W, 3)`` uint8 images.
+
+    ``unstable``: ``(H, W)`` bool, the pixels whose being off is excused.
+    """
     off = off_pixels(reference8, student8)
     error = np.abs(reference8.astype(np.float64) - student8.astype(np.float64)) / 255.0
     return Difference(
@@ -152,6 +165,7 @@ def difference(reference8: NDArray, student8: NDArray) -> Difference:
         mean_error=float(error.mean()),
         ssim=ssim(reference8, student8),
         flip=flip(reference8, student8),
+        excused=0 if unstable is None else int((off & unstable).sum()),
     )
 
 

@@ -134,14 +134,24 @@ def explained(student: NDArray, correct: NDArray, mistake: NDArray) -> float:
     return 1.0 - energy(student - mistake) / before
 
 
-def score(student8: NDArray, correct8: NDArray, mistake8: NDArray, *, noisy: bool = False) -> float:
+def score(
+    student8: NDArray,
+    correct8: NDArray,
+    mistake8: NDArray,
+    *,
+    noisy: bool = False,
+    unstable: NDArray | None = None,
+) -> float:
     """How well a mistake's render explains the student's image (see the module docstring).
 
     ``noisy``: the mistake's pattern is noise (:data:`NOISY`), also compared blurred.
+    ``unstable``: ``(H, W)`` bool, pixels left out (taken as the contract's in all three).
     """
     from skimage.filters import gaussian
 
     s, c, m = (x.astype(np.float64) for x in (student8, correct8, mistake8))
+    if unstable is not None:
+        s[unstable], m[unstable] = c[unstable], c[unstable]
     sharp = explained(s, c, m)
     if not noisy:
         return sharp
@@ -188,7 +198,11 @@ def speckle(d: NDArray) -> float:
 
 
 def diagnose(
-    world: World, settings: RenderSettings, correct: NDArray, student8: NDArray
+    world: World,
+    settings: RenderSettings,
+    correct: NDArray,
+    student8: NDArray,
+    unstable: NDArray | None = None,
 ) -> tuple[list[Candidate], list[str]]:
     """The mistakes that explain ``student8``, best first, and those no image can show.
 
@@ -200,6 +214,9 @@ def diagnose(
     correct : (H, W, 3) float
         The contract render.
     student8 : (H, W, 3) uint8
+    unstable : (H, W) bool or None
+        Pixels the contract leaves undecided (:mod:`raytracer.check.stability`):
+        not counted, nor scored.
 
     Returns
     -------
@@ -213,10 +230,10 @@ def diagnose(
     visible: set[str] = set()
     for name, image in mistake_renders(world, settings, correct):
         render8 = to_8bit(image)
-        if matches(render8, correct8):
+        if matches(render8, correct8, unstable):
             continue
         visible.add(name)
-        value = score(student8, correct8, render8, noisy=name in NOISY)
+        value = score(student8, correct8, render8, noisy=name in NOISY, unstable=unstable)
         candidate = Candidate(name, value, render8)
         if name not in best or candidate.score > best[name].score:
             best[name] = candidate
