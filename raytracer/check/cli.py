@@ -37,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
         "fail verdict, the Phong term scales that best explain the image, and which common "
         "mistakes of the catalogue (shared/MISTAKES.md) do, best first.",
         epilog="Pass rule: every channel within 1/255 of the contract render, outside at most "
-        "max(4 pixels, 0.1%% of them). Exit status 0 pass, 1 fail, 2 unusable input. "
+        "max(4 pixels, 0.1% of them), not counting pixels that a millionth of a pixel's move of "
+        "the samples changes. Exit status 0 pass, 1 fail, 2 unusable input. "
         "The catalogued mistakes (render one with python -m raytracer SCENE OUT --mistake "
         "NAME): " + ", ".join(NAMES) + ". See docs/teaching.md.",
     )
