@@ -20,7 +20,8 @@ blurred (a Gaussian of ``BLUR_SIGMA`` pixels), and the larger kept: acne matches
 another implementation's in its local density (up to a factor,
 :func:`explained_density`), not pixel by pixel; the blurred score counts only
 as far as the student's difference is as speckled as the mistake's (its share of
-energy off a 3x3 median, :func:`speckle`: a smooth darkening is not acne). Only
+energy off a 3x3 median, :func:`speckle`: a smooth darkening is not acne), and
+never above :data:`NOISE_CAP`. Only
 mistakes that explain at least 1% of the difference (:data:`MIN_SCORE`) are listed.
 """
 
@@ -49,6 +50,9 @@ NOISY = frozenset({"no-ray-offset"})
 # How much less speckled than the mistake's own render a student's difference may be
 # and still count as that noise in full: another renderer's acne may come in clumps.
 SPECKLE_SLACK = 3.0
+# The most a match of blurred noise may score: weaker evidence than a pixel-exact
+# match, it never outranks a mistake whose render is the student's image to a level.
+NOISE_CAP = 0.9
 
 # Other readings of a catalogue entry that an implementation may have made; a
 # mistake's score is the best over its readings.
@@ -164,7 +168,7 @@ def score(
     # density: a smooth change (a light gone, no-ambient's darkening) has next to no
     # energy off its 3x3 median, acne a large share (clumpier acne a smaller one).
     likeness = min(1.0, SPECKLE_SLACK * speckle(s - c) / max(speckle(m - c), 1e-12))
-    return max(sharp, blurred * likeness)
+    return max(sharp, min(blurred * likeness, NOISE_CAP))
 
 
 def explained_density(student: NDArray, correct: NDArray, mistake: NDArray) -> float:
