@@ -205,6 +205,17 @@ def add_render_options(p: argparse.ArgumentParser) -> None:
         "no '..', no links out of them), and cap pixels, samples, depth and time; "
         "see docs/security.md",
     )
+    from raytracer.integrator.mistakes import NAMES
+
+    p.add_argument(
+        "--mistake",
+        choices=NAMES,
+        default=None,
+        metavar="NAME",
+        help="render a common bug of the assignment instead of the contract, to see what it "
+        "looks like (shared/MISTAKES.md; python -m raytracer.check recognises them): "
+        + ", ".join(NAMES),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -392,6 +403,7 @@ def settings_of(args: argparse.Namespace) -> RenderSettings:
         transmission=not args.opaque,
         tint_glass=args.tint_glass,
         light_samples=args.light_samples,
+        mistake=args.mistake,
     )
 
 

@@ -62,6 +62,10 @@ class RenderSettings:
     exhaustive : bool
         Run every pass and trace every ray whatever the scene needs (for
         measuring what the effects plan saves). The image is the same.
+    mistake : str or None
+        Render a catalogued bug instead of the contract (a name of
+        :data:`raytracer.integrator.mistakes.MISTAKES`, e.g. ``"no-shadows"``); None, the
+        default, renders the contract.
 
     Examples
     --------
@@ -88,6 +92,7 @@ class RenderSettings:
     tint_glass: bool = False
     accelerate: bool | None = None
     exhaustive: bool = False
+    mistake: str | None = None
     # Derived once from the fields above.
     width: int = field(init=False, repr=False, compare=False)
     height: int = field(init=False, repr=False, compare=False)

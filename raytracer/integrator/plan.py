@@ -61,6 +61,10 @@ class Plan:
         get a pass (black lights are dropped), by their index in the kind's set.
     tint : bool
         Tinted glass: throughputs and transparent shadows are per channel.
+    blinn : bool
+        Draw highlights with Blinn's half vector instead of the contract's
+        mirror vector: only the catalogued mistake ``blinn-specular`` sets it
+        (:mod:`raytracer.integrator.mistakes`).
     """
 
     ambient: bool
@@ -72,6 +76,7 @@ class Plan:
     transparent_shadows: bool = False
     exhaustive: bool = False
     tint: bool = False
+    blinn: bool = False
 
     @property
     def effects(self) -> list[str]:
@@ -79,7 +84,7 @@ class Plan:
         names = ["camera"]
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("depth", "exhaustive", "tint"):
+            if f.name in ("depth", "exhaustive", "tint", "blinn"):
                 continue
             if f.name == "lights":
                 for kind, indices in value:

@@ -28,6 +28,7 @@ from raytracer.core.interrupts import held, worker_init
 from raytracer.core.limits import check_float32_range
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
+from raytracer.integrator import mistakes
 from raytracer.integrator.camera import BLOCK, Tile
 from raytracer.integrator.headroom import check_headroom
 from raytracer.integrator.loop import TERMS, render_tile
@@ -160,6 +161,14 @@ def render_full(
     """
     started = time.perf_counter()
     settings = RenderSettings.of(settings, **options)
+    if (
+        terms
+        and settings.mistake is not None
+        and mistakes.lookup(settings.mistake).stage == "image"
+    ):
+        raise ValueError(
+            f"the mistake {settings.mistake} changes the finished image: it has no per-term images"
+        )
     stats = Stats()
     job = prepare_job(scene, settings, terms=terms, stats=stats)
     plan = job.plan
@@ -178,6 +187,8 @@ def render_full(
                 for name in TERMS:
                     term_images[name][rows, cols] = images[name]
             stats.merge(tile_stats)
+    if settings.mistake is not None:
+        image = mistakes.finish(settings.mistake, image)
     if term_images is not None:
         term_images["beauty"] = image
     return RenderResult(image, term_images, plan, stats, time.perf_counter() - started)
@@ -213,12 +224,17 @@ def prepare_job(
     world = world.astype(settings.dtype)
     if settings.dtype == np.float32:
         warn_if_float32_unsafe(world)
-    plan = make_plan(world, settings)
+    build = Aggregate
+    if settings.mistake is None:
+        plan = make_plan(world, settings)
+    else:
+        # A catalogued bug: a changed world, plan or aggregate (raytracer.integrator.mistakes).
+        world, plan, build = mistakes.prepare(settings.mistake, world, settings)
     check_headroom(world, plan, settings.dtype)
     stats = stats if stats is not None else Stats()
     with stats.timer("build"):
         # Built once here: forked workers inherit it instead of each building a BVH.
-        aggregate = Aggregate(world, accelerate=settings.accelerate)
+        aggregate = build(world, accelerate=settings.accelerate)
         if plan.transparent_shadows:
             aggregate.by_opacity(world.materials.mt)
     return _Job(world, aggregate, plan, settings, terms)
