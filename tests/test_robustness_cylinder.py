@@ -612,6 +612,10 @@ special = st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, -1e-300, 1e-8, -1e
     d=st.tuples(special, special, special),
     dtype=st.sampled_from([np.float64, np.float32]),
 )
+# A direction so short that its square underflows and a root overflows (once a
+# FloatingPointError in press_roots): across the axis, and along it (the cone).
+@example(o=(1.0, 1e8, 0.0), d=(1e-300, 0.0, 0.0), dtype=np.float64)
+@example(o=(1.0, 1e8, 0.0), d=(0.0, 0.0, 1e-300), dtype=np.float64)
 def test_no_nan_from_any_finite_ray(profile, closed, o, d, dtype):
     shape = shape_of(profile, closed, np.eye(3, 4), dtype)
     o_ = np.array(o, dtype=dtype)[:, None]

@@ -98,6 +98,8 @@ def press_roots(a: NDArray, b: NDArray, c: NDArray, disc: NDArray) -> tuple[NDAr
         The roots ``q / a`` and ``c / q`` with ``q = -(b + sign(b) sqrt(disc))``,
         ordered; NaN where ``disc < 0``. ``a = 0`` gives the linear root and an
         infinite one; ``q = 0`` (a double root where ``b = 0``) gives ``0 / a`` twice.
+        A root beyond the dtype's range (a direction so short that ``|c / q|`` or
+        ``|q / a|`` exceeds it) is ``+-inf``, its correct rounding: never in range.
 
     Examples
     --------
@@ -105,7 +107,9 @@ def press_roots(a: NDArray, b: NDArray, c: NDArray, disc: NDArray) -> tuple[NDAr
     >>> lo.tolist(), hi.tolist()
     ([2.0], [4.0])
     """
-    with np.errstate(invalid="ignore", divide="ignore"):
+    # Overflow is not an error here: a quotient past the largest float is a root that
+    # far away, rounded to +-inf as IEEE does, like the infinite root of a = 0.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         q = np.sqrt(disc)  # NaN where the line misses: NaN marks an empty interval
         np.copysign(q, b, out=q)
         q += b
