@@ -16,8 +16,9 @@ rounding errors small:
    ``U^3 + 2p U^2 + (p^2 - 4r) U - q^2``, and ``beta + gamma = p + U``,
    ``gamma - beta = q / alpha``, ``beta gamma = r``. The larger of ``beta``,
    ``gamma`` is formed from the sum and the difference (same signs, no
-   cancellation), the smaller from the product (Vieta). The difference has two
-   formulas: ``q / alpha``, which fails as ``alpha -> 0`` (a quartic symmetric
+   cancellation), the smaller from the product (Vieta); the larger is held to at
+   least ``sqrt(|r|)``, as an exact split is, against an inexact ``U``. The
+   difference has two formulas: ``q / alpha``, which fails as ``alpha -> 0`` (a quartic symmetric
    about 0), and ``sqrt((p + U)^2 - 4r)``, which cancels when the difference is
    small; both are tried and the factorisation whose coefficients reproduce
    ``p`` and ``q`` better (the smaller backward error) is kept.
@@ -221,9 +222,20 @@ def _split(total: NDArray, difference: NDArray, product: NDArray) -> tuple[NDArr
 
     The one of larger magnitude is ``(total +- difference) / 2`` with both terms of
     the same sign; the other is ``product`` over it.
+
+    Of two numbers whose product is ``product`` the larger in magnitude is at least
+    ``sqrt(|product|)``, and the larger one is held to that. The exact split always
+    meets it; a computed one misses it only where ``total`` carries the error of an
+    inexact resolvent root (a near-double one, determined to about ``sqrt(eps)``) so
+    that ``total^2 < 4 product`` and no real split exists: ``total / 2`` could then
+    be far below ``sqrt(product)`` and ``product / large`` far above it, a factor
+    with a spurious root. The nearest split that keeps the product, ``beta = gamma``,
+    is the double one ``+-sqrt(product)``, whose sum is off by at most ``2 sqrt(product)``.
     """
     same = (total >= 0) == (difference >= 0)
     large = 0.5 * (total + np.where(same, difference, -difference))
+    floor = np.sqrt(np.abs(product))
+    large = np.where(np.abs(large) < floor, np.copysign(floor, large), large)
     with np.errstate(invalid="ignore", divide="ignore"):
         small = np.where(large != 0, product / large, 0.0)
     gamma = np.where(same, large, small)

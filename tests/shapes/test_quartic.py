@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from raytracer.shapes.quartic import (
@@ -138,6 +138,10 @@ def test_no_real_roots(re1, im1, re2, im2):
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.0, 1.5), st.floats(0.0, 1.5))
+# A near-double root at 0: the resolvent's two largest roots (a +- b)^2 are 4ab apart,
+# closer than it resolves them, so beta + gamma = p + U came out ~0 against 2ab, and
+# beta gamma = r made the other factor's coefficient huge (a root at -0.0113).
+@example(a=1.2680992671594598, b=1e-09)
 def test_symmetric_quartics_where_alpha_vanishes(a, b):
     # (y^2 - a^2)(y^2 - b^2) = y^4 - (a^2 + b^2) y^2 + a^2 b^2: q = 0, and the
     # resolvent's largest root may be 0 (a = b), where q / alpha is 0 / 0.
