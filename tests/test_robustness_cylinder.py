@@ -616,6 +616,11 @@ special = st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, -1e-300, 1e-8, -1e
 # FloatingPointError in press_roots): across the axis, and along it (the cone).
 @example(o=(1.0, 1e8, 0.0), d=(1e-300, 0.0, 0.0), dtype=np.float64)
 @example(o=(1.0, 1e8, 0.0), d=(0.0, 0.0, 1e-300), dtype=np.float64)
+# A cap hit at a subnormal distance from the axis: rim / rho overflowed where unused.
+@example(o=(0.0, 0.0, 0.5), d=(0.0, 1e-300, 1e8), dtype=np.float64)
+# Cap planes crossed past the float range (beyond the drawn values; _slab overflowed).
+@example(o=(0.0, 0.0, 3.0), d=(1.0, 0.0, 1e-308), dtype=np.float64)
+@example(o=(0.0, 0.0, 0.5), d=(0.0, 0.0, 5e-324), dtype=np.float64)
 def test_no_nan_from_any_finite_ray(profile, closed, o, d, dtype):
     shape = shape_of(profile, closed, np.eye(3, 4), dtype)
     o_ = np.array(o, dtype=dtype)[:, None]

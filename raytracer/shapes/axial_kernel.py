@@ -180,9 +180,10 @@ def _slab(oz: NDArray, dz: NDArray) -> tuple[NDArray, NDArray]:
 
     ``dz = 0`` gives ``[-inf, inf]`` inside the slab and an infinite (never
     reached) interval outside it; a ray in a cap's plane (``oz`` exactly 0 or 1)
-    grazes the solid and gets an unreachable one too (0/0 is dropped by fmin).
+    grazes the solid and gets an unreachable one too (0/0 is dropped by fmin). A
+    crossing past the dtype's range (a tiny ``dz``) overflows to its rounding, +-inf.
     """
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         bottom = np.divide(-oz, dz)
         top = np.divide(1.0 - oz, dz)
     return np.fmin(bottom, top), np.fmax(bottom, top, out=top)
@@ -305,8 +306,9 @@ def _caps(
     rho = np.hypot(p_raw[0], p_raw[1])
     top = part == TOP
     rim = np.where(top, profile.top_radius, 1.0).astype(z.dtype)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pull = np.where(rho > rim, rim / rho, 1.0)
+    # Divided only where used: rim / rho overflows for a subnormal rho (well inside).
+    outside = rho > rim
+    pull = np.divide(rim, rho, out=np.ones_like(rho), where=outside)
     cap_point = np.stack([p_raw[0] * pull, p_raw[1] * pull, top.astype(z.dtype)])
     zeros = np.zeros_like(z)
     cap_normal = np.stack([zeros, zeros, np.where(top, 1.0, -1.0).astype(z.dtype)])
