@@ -18,8 +18,8 @@ rounding errors small:
    ``gamma`` is formed from the sum and the difference (same signs, no
    cancellation), the smaller from the product (Vieta); the larger is held to at
    least ``sqrt(|r|)``, as an exact split is, against an inexact ``U``. The
-   difference has two formulas: ``q / alpha``, which fails as ``alpha -> 0`` (a quartic symmetric
-   about 0), and ``sqrt((p + U)^2 - 4r)``, which cancels when the difference is
+   difference has two formulas: ``q / alpha``, which fails as ``alpha -> 0`` (a
+   quartic symmetric about 0), and ``sqrt((p + U)^2 - 4r)``, which cancels when the difference is
    small; both are tried and the factorisation whose coefficients reproduce
    ``p`` and ``q`` better (the smaller backward error) is kept.
 3. :func:`quadratic_roots`: each quadratic factor by Press et al.'s stable
@@ -225,12 +225,15 @@ def _split(total: NDArray, difference: NDArray, product: NDArray) -> tuple[NDArr
 
     Of two numbers whose product is ``product`` the larger in magnitude is at least
     ``sqrt(|product|)``, and the larger one is held to that. The exact split always
-    meets it; a computed one misses it only where ``total`` carries the error of an
-    inexact resolvent root (a near-double one, determined to about ``sqrt(eps)``) so
-    that ``total^2 < 4 product`` and no real split exists: ``total / 2`` could then
-    be far below ``sqrt(product)`` and ``product / large`` far above it, a factor
-    with a spurious root. The nearest split that keeps the product, ``beta = gamma``,
-    is the double one ``+-sqrt(product)``, whose sum is off by at most ``2 sqrt(product)``.
+    meets it; a computed one misses it by a rounding where ``total^2`` is close to
+    ``4 product`` (the floor then moves it by an ulp or so), and by far only where
+    ``total`` carries the error of an inexact resolvent root (a near-double one,
+    determined to about ``sqrt(eps)``) so that ``total^2 < 4 product`` and no real
+    split exists: ``total / 2`` could then be far below ``sqrt(product)`` and
+    ``product / large`` far above it, a factor with a spurious root. The nearest
+    split that keeps the product, ``beta = gamma``, is the double one
+    ``+-sqrt(product)`` (of ``total``'s sign), whose sum is then off by at most
+    ``2 sqrt(product)``.
     """
     same = (total >= 0) == (difference >= 0)
     large = 0.5 * (total + np.where(same, difference, -difference))
