@@ -1086,17 +1086,49 @@ def ellipsoid_distance_bound(object_from_world, o, d, exact: ExactRay, t_star):
     return 8 * U64 * t_star + k * g3 * (o_terms + float(t_star) * d_terms) / d_len
 
 
+def rounded_ray_shift(object_from_world, o, d, p_star, t_star):
+    """How far the root moves, to first order, for the rounding of the object-space ray.
+
+    ``A o + a`` and ``A d`` carry ``gamma_3`` of their terms per component; moving the
+    line by ``delta`` moves its crossing of the unit sphere at the exact hit ``p*`` (the
+    normal there) by ``p*.delta / |p*.d'|`` along the ray. Every float64 method that maps
+    the ray to object space pays this, whatever its own error.
+    """
+    g3 = 3 * U64 / (1 - 3 * U64)
+    m = np.abs(np.asarray(object_from_world, dtype=np.float64))
+    o_terms = m[:, :3] @ np.abs(o) + m[:, 3]
+    d_terms = m[:, :3] @ np.abs(d)
+    d_obj = [_dot(_mp(row[:3]), _mp(d)) for row in np.asarray(object_from_world)]
+    shift = sum(abs(p_star[i]) * (o_terms[i] + t_star * d_terms[i]) for i in range(3))
+    return g3 * shift / abs(_dot(p_star, d_obj))
+
+
 @BULK
 @given(
     rotation=rotations,
     center=st.one_of(st.just(np.full(3, 5.0)), points(-3.0, 4.0)),
     seed=st.integers(0, 2**32 - 1),
 )
+# A ray at |n.d| = 0.23 came out 8.9u off: within 8u of the root of the rounded
+# object-space ray, which is itself up to 30u from the exact one there.
+@example(
+    rotation=np.array(
+        [
+            [0.18906994089621387, -0.7871423163769765, 0.5870771084092702],
+            [-0.7659897410364246, 0.2558600342945738, 0.5897417735566395],
+            [-0.6144202747927948, -0.561197484509212, -0.5545674975186332],
+        ]
+    ),
+    center=np.full(3, 5.0),
+    seed=9156,
+)
 def test_extreme_ellipsoid(rotation, center, seed):
     """HC9: S(1e-4, 1, 1e4), origins uniform in ``[-2e4, 2e4]^3`` aimed at interior points.
 
     0 % misses (the textbook formula misses 18.5 %); t within
-    :func:`ellipsoid_distance_bound` of mpmath, and within B2's 8u (relative) where the
+    :func:`ellipsoid_distance_bound` of mpmath, and within B2's 8u (relative) plus
+    :func:`rounded_ray_shift` (the object-space ray's own rounding, which grows like
+    ``|o| / |n.d|`` and reaches 30u at ``|n.d| = 0.2`` here) where the
     ray meets the surface at ``|n.d| >= 0.2`` in world space; the world point within half
     its band of the exact surface; the world normal unit to 4u and perpendicular to the
     exact tangent plane to 1e-9.
@@ -1131,7 +1163,11 @@ def test_extreme_ellipsoid(rotation, center, seed):
             n_star = [sum(m[i][k] * q[i] for i in range(3)) for k in range(3)]
             incidence = abs(_dot(n_star, _mp(d[:, j]))) / mp.sqrt(_dot(n_star, n_star))
             if incidence >= 0.2:
-                assert error <= 8 * U64 * t_star, f"B2: {float(error / t_star / U64):.1f} u"
+                rounded = rounded_ray_shift(inverse, o[:, j], d[:, j], q, t_star)
+                assert error <= 8 * U64 * t_star + rounded, (
+                    f"B2: {float(error / t_star / U64):.1f} u, "
+                    f"{float(rounded / t_star / U64):.1f} u from the rounded ray"
+                )
             p, nrm = _mp(s.point[:, j]), _mp(s.normal[:, j])
             p_obj = [_dot(m[i][:3], p) + m[i][3] for i in range(3)]
             length = mp.sqrt(_dot(p_obj, p_obj))
