@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from raytracer.core import vecmath
 from raytracer.core.errors import SceneError
 from raytracer.lights import point, registry
-from raytracer.lights.base import LightArrays, LightSample, aim, rows
+from raytracer.lights.base import LightSample, aim, rows
 from raytracer.scene.syntax import Arity
 
 KEYS = {
@@ -89,41 +89,17 @@ def sample(
 
 
 @dataclass(frozen=True)
-class SpotLights(LightArrays):
-    """Placed spot lights.
+class SpotLights(point.PointLights):
+    """Placed spot lights: point lights with an aim.
 
-    ``position``, unit ``axis``, ``color``: ``(K, 3)``; ``falloff``,
-    ``deaddistance`` and the cone ``exponent``: ``(K,)``.
+    As :class:`raytracer.lights.point.PointLights` (``position``, ``color``,
+    ``falloff``, ``deaddistance``), and the unit ``axis`` ``(K, 3)`` and the cone
+    ``exponent`` ``(K,)``.
     """
 
-    position: NDArray
     axis: NDArray
-    color: NDArray
-    falloff: NDArray
-    deaddistance: NDArray
     exponent: NDArray
     kind = "spot"
-
-    @property
-    def count(self) -> int:
-        """Lights that shine directly."""
-        return len(self.color)
-
-    def colors(self) -> NDArray:
-        """``(K, 3)``: each light's colour."""
-        return self.color
-
-    def lit(self) -> NDArray:
-        """``(K,)`` bool: which lights are not black."""
-        return np.any(self.color != 0, axis=1)
-
-    def positions(self) -> NDArray:
-        """``(K, 3)``: where the lights are, for the wall test."""
-        return self.position
-
-    def extent(self) -> float:
-        """The largest absolute world coordinate a light reaches."""
-        return float(np.abs(self.position).max(initial=0.0))
 
     def samples(self, index, at, settings, stats) -> Iterator[LightSample]:
         """Light ``index`` seen from the shading points ``at`` (see :class:`LightArrays`)."""
