@@ -156,13 +156,7 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
                     times=[float(t) for t in times],
                     frame_seconds=[round(s, 6) for s in rendered],
                     scheduler=args.scheduler,
-                    settings={
-                        "size": list(settings.size),
-                        "spp": settings.spp,
-                        "depth": settings.depth,
-                        "dtype": settings.dtype.name,
-                        "workers": settings.workers,
-                    },
+                    settings=settings.to_json(),
                 )
                 also[Path(args.stats)] = (json.dumps(report, indent=2) + "\n").encode()
             # After the renames an interrupt no longer matters: the work is done.

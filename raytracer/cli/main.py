@@ -355,15 +355,7 @@ def _stats_json(args: argparse.Namespace, result, settings: RenderSettings, wall
         wall=wall,
         light_kinds=registry.names(),
         plan=str(result.plan),
-        settings={
-            "size": list(settings.size),
-            "spp": settings.spp,
-            "depth": settings.depth,
-            "dtype": settings.dtype.name,
-            "workers": settings.workers,
-            "transmission": settings.transmission,
-            "tint_glass": settings.tint_glass,
-        },
+        settings=settings.to_json(),
     )
     return json.dumps(report, indent=2) + "\n"
 

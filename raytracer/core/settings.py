@@ -144,6 +144,26 @@ class RenderSettings:
         """The same settings with some fields changed (checked again)."""
         return replace(self, **changes)
 
+    def to_json(self) -> dict[str, Any]:
+        """Every option as plain JSON values (what ``--stats`` records of a render).
+
+        Examples
+        --------
+        >>> RenderSettings(size=(8, 6), spp=1).to_json()["size"]
+        [8, 6]
+        """
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            if not f.init:
+                continue
+            value = getattr(self, f.name)
+            if f.name == "size":
+                value = list(value)
+            elif f.name == "dtype":
+                value = np.dtype(value).name
+            out[f.name] = value
+        return out
+
     @classmethod
     def of(cls, settings: RenderSettings | None = None, **options: Any) -> RenderSettings:
         """``settings`` (default: the defaults) with ``options`` changed.

@@ -1,5 +1,7 @@
 """raytracer.core.settings: every render option checked once, in one type."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -61,3 +63,13 @@ def test_derived_values_are_not_options():
 def test_settings_normalise_their_values():
     s = RenderSettings(size=[3.0, 2], spp=4.0, dtype="float32", memory=1.5e6)
     assert s.size == (3, 2) and s.spp == 4 and s.dtype == np.float32 and s.memory == 1500000
+
+
+def test_the_json_of_the_settings_has_every_option():
+    import json
+
+    settings = RenderSettings(size=(8, 6), spp=9, light_samples=4, jitter=True, tint_glass=True)
+    out = settings.to_json()
+    assert set(out) == {f.name for f in dataclasses.fields(RenderSettings) if f.init}
+    assert out["size"] == [8, 6] and out["dtype"] == "float64" and out["light_samples"] == 4
+    assert json.loads(json.dumps(out)) == out
