@@ -19,7 +19,7 @@ from raytracer.accel.aggregate import Aggregate
 from raytracer.accel.cast import cast_rays
 from raytracer.core.errors import RenderWarning, SceneError, SceneWarning
 from raytracer.core.hits import SurfaceHits
-from raytracer.core.settings import RenderSettings
+from raytracer.core.settings import RenderSettings, SceneOptions
 from raytracer.integrator import shading
 from raytracer.jobs.frames import render_frames
 from raytracer.jobs.render import render, render_full, render_terms
@@ -33,6 +33,7 @@ __all__ = [
     "RenderSettings",
     "RenderWarning",
     "SceneError",
+    "SceneOptions",
     "SceneWarning",
     "SurfaceHits",
     "World",

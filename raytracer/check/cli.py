@@ -14,6 +14,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from raytracer.cli.options import scene_options_of
 from raytracer.core import limits
 from raytracer.core.errors import SceneError
 
@@ -130,14 +131,8 @@ def _run(args: argparse.Namespace) -> int:
             transmission=not args.opaque,
             workers=args.workers,
         )
-        scene = load_scene(
-            args.scene,
-            time=args.time,
-            dialect=args.dialect,
-            include_path=args.include_path,
-            skip_unknown=args.skip_unknown,
-        )
-        world = flatten(scene, smooth=args.smooth)
+        options = scene_options_of(args)
+        world = flatten(load_scene(args.scene, options), options)
         options = {} if args.size is None else {"size": args.size}
         result = check(world, args.image, settings, **options)
     except SceneError as error:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from raytracer.cli import messages
+from raytracer.cli.options import scene_options_of
 from raytracer.core.settings import RenderSettings
 from raytracer.core.stats import Stats
 from raytracer.io.animations import DEFAULT_FPS, FrameWriter, check_output, check_single_image
@@ -128,9 +129,7 @@ def run(args: argparse.Namespace, load: Loader, settings: RenderSettings) -> int
             found = [("a file the scene reads", p) for p in getattr(scene, "inputs", ())]
             if found:
                 check_outputs(outputs, [("the scene file", args.scene), *found])
-        return flatten(
-            scene, smooth=args.smooth, max_primitives=getattr(args, "max_primitives", None)
-        )
+        return flatten(scene, scene_options_of(args))
 
     started = time.perf_counter()
     stats, plans, rendered = Stats(), [], []

@@ -313,19 +313,13 @@ def _render(args: argparse.Namespace) -> int:
     inputs = [("the scene file", args.scene)]
     check_outputs(outputs, inputs)
     started = time.perf_counter()
-    scene = load_scene(
-        args.scene,
-        time=args.time,
-        dialect=args.dialect,
-        skip_unknown=args.skip_unknown,
-        include_path=args.include_path,
-        safe=args.safe,
-    )
+    reading = options.scene_options_of(args)
+    scene = load_scene(args.scene, reading)
     if scene.dialect_note:
         print(note(scene.dialect_note), file=sys.stderr)
     if scene.inputs:
         check_outputs(outputs, inputs + [("a file the scene reads", p) for p in scene.inputs])
-    world = flatten(scene, smooth=args.smooth, max_primitives=args.max_primitives)
+    world = flatten(scene, reading)
     if fmt == "JPEG" and args.workers > 1:
         # Worker processes render; meanwhile this one loads the JPEG writer
         # (imageio and its Pillow plugin: a slow import that would otherwise come after).
@@ -363,19 +357,16 @@ def _stats_json(args: argparse.Namespace, result, settings: RenderSettings, wall
 def scene_reader(args: argparse.Namespace):
     """``read(path, time) -> Scene``: the scene file read with the command line's options.
 
-    Used for every frame of ``--frames``; it must pass the same options as ``_render``.
+    Used for every frame of ``--frames``, with
+    :func:`raytracer.cli.options.scene_options_of` as one
+    image is read.
     """
     from raytracer.scene import load_scene
 
+    reading = options.scene_options_of(args)
+
     def read(path: Path, time: float):
-        return load_scene(
-            path,
-            time=time,
-            dialect=args.dialect,
-            skip_unknown=args.skip_unknown,
-            include_path=args.include_path,
-            safe=args.safe,
-        )
+        return load_scene(path, reading.replace(time=time))
 
     return read
 

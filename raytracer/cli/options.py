@@ -39,6 +39,7 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from raytracer.core import limits
+from raytracer.core.settings import SceneOptions
 
 __all__ = [
     "Parser",
@@ -233,3 +234,21 @@ def memory_advice(args: argparse.Namespace | None) -> str:
         if getattr(args, "spp", 4) > 4:
             raised.append("a smaller --spp")
     return ", ".join([*raised, ("or " if raised else "") + "a smaller --memory or --size"])
+
+
+def scene_options_of(args: argparse.Namespace) -> SceneOptions:
+    """The :class:`~raytracer.core.settings.SceneOptions` the command line asks for.
+
+    Shared by every mode and tool that reads a scene from these options (a render,
+    ``--frames``, ``python -m raytracer.explain`` and ``python -m raytracer.check``);
+    an option a tool does not offer takes its default.
+    """
+    return SceneOptions(
+        time=getattr(args, "time", 0.0),
+        dialect=getattr(args, "dialect", "auto"),
+        skip_unknown=getattr(args, "skip_unknown", False),
+        include_path=tuple(getattr(args, "include_path", None) or ()),
+        safe=getattr(args, "safe", False),
+        smooth=getattr(args, "smooth", False),
+        max_primitives=getattr(args, "max_primitives", None),
+    )

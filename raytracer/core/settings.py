@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -185,3 +186,69 @@ class RenderSettings:
 
 # The fields a caller may set (the derived ones are not options).
 OPTIONS = frozenset(f.name for f in fields(RenderSettings) if f.init)
+
+
+DIALECTS = ("auto", "stanford", "berkeley")
+
+
+@dataclass(frozen=True)
+class SceneOptions:
+    """How a scene file is read and flattened: every reading option, in one type.
+
+    :func:`raytracer.load_scene`, :func:`raytracer.parse_scene` and
+    :func:`raytracer.flatten` take it (each reads the fields it needs), and so do
+    the command line, the frames of an animation and the teaching tools, so that
+    every mode reads a file the same way.
+
+    Attributes
+    ----------
+    time : float
+        The value of the expression variable ``t``.
+    dialect : {"auto", "stanford", "berkeley"}
+        How ``(type k)`` numbers lights (:func:`raytracer.parse_scene`).
+    skip_unknown : bool
+        Skip unknown top-level commands with a warning each.
+    include_path : tuple of Path
+        More folders for the files the scene names.
+    safe : bool
+        Read only files inside the scene's folder and the include paths.
+    smooth : bool
+        Shade meshes with averaged vertex normals (the flattener's).
+    max_primitives : int or None
+        The most objects the scene may expand to (None: the default limit).
+
+    Examples
+    --------
+    >>> SceneOptions(time=2.0).replace(dialect="stanford").reading()["time"]
+    2.0
+    """
+
+    time: float = 0.0
+    dialect: str = "auto"
+    skip_unknown: bool = False
+    include_path: tuple[Path, ...] = ()
+    safe: bool = False
+    smooth: bool = False
+    max_primitives: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.dialect not in DIALECTS:
+            raise ValueError(f"dialect must be one of {', '.join(DIALECTS)}, got {self.dialect!r}")
+        if not math.isfinite(float(self.time)):
+            raise ValueError(f"time must be a finite number, got {self.time}")
+        object.__setattr__(self, "time", float(self.time))
+        object.__setattr__(self, "include_path", tuple(Path(p) for p in self.include_path))
+
+    def replace(self, **changes: Any) -> SceneOptions:
+        """The same options with some fields changed (checked again)."""
+        return replace(self, **changes)
+
+    def reading(self) -> dict[str, Any]:
+        """The options the scene reader takes, as keyword arguments."""
+        return {
+            "time": self.time,
+            "dialect": self.dialect,
+            "skip_unknown": self.skip_unknown,
+            "include_path": self.include_path,
+            "safe": self.safe,
+        }

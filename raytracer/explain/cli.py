@@ -19,6 +19,7 @@ from pathlib import Path
 
 from raytracer.cli import main as cli
 from raytracer.cli import messages
+from raytracer.cli.options import scene_options_of
 from raytracer.core import interrupts, limits
 from raytracer.core.errors import RenderWarning, SceneError, SceneWarning
 
@@ -114,19 +115,13 @@ def _explain(args: argparse.Namespace) -> int:
     outputs = [("the --json file", args.json)] if to_file else []
     inputs = [("the scene file", args.scene)]
     check_outputs(outputs, inputs)  # before the work: the file can be written, and is no input
-    scene = load_scene(
-        args.scene,
-        time=args.time,
-        dialect=args.dialect,
-        skip_unknown=args.skip_unknown,
-        include_path=args.include_path,
-        safe=args.safe,
-    )
+    options = scene_options_of(args)
+    scene = load_scene(args.scene, options)
     if scene.dialect_note and not args.quiet:
         print(messages.note(scene.dialect_note), file=sys.stderr)
     if scene.inputs:
         check_outputs(outputs, inputs + [("a file the scene reads", p) for p in scene.inputs])
-    world = flatten(scene, smooth=args.smooth, max_primitives=args.max_primitives)
+    world = flatten(scene, options)
     tree = explain(world, args.pixel, settings)
     if args.json is not None:
         text = json.dumps(tree.to_json(), indent=1) + "\n"

@@ -50,6 +50,7 @@ from pathlib import Path
 
 from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.core.limits import MAX_MAGNITUDE, MAX_SCENE_BYTES, check_magnitude
+from raytracer.core.settings import SceneOptions
 from raytracer.io.files import FileAccess, read_regular
 from raytracer.scene import light_names, two_d
 from raytracer.scene.expressions import evaluate
@@ -629,6 +630,7 @@ def _parse(
 
 def parse_scene(
     text: str,
+    options: SceneOptions | None = None,
     *,
     path: str | Path = "<string>",
     time: float = 0.0,
@@ -643,6 +645,9 @@ def parse_scene(
     ----------
     text : str
         The contents of a ``.scd`` file.
+    options : SceneOptions or None
+        The reading options as one value (:class:`raytracer.SceneOptions`); when
+        given, its fields replace the keyword arguments below.
     path : str or Path
         The file name to report in errors and warnings; meshes (``Include``) are
         found relative to its folder.
@@ -685,6 +690,9 @@ def parse_scene(
     >>> scene.render, str(scene.render_where)
     ('g', 'empty.scd:1:7')
     """
+    if options is not None:  # the options as one value: its fields win
+        time, dialect, skip_unknown = options.time, options.dialect, options.skip_unknown
+        include_path, safe = options.include_path, options.safe
     files = FileAccess(Path(path).parent, tuple(map(Path, include_path)), safe)
     scene = _parse(text, path, time, dialect, skip_unknown, files)
     for message in scene.warnings:
@@ -694,6 +702,7 @@ def parse_scene(
 
 def load_scene(
     path: str | Path,
+    options: SceneOptions | None = None,
     *,
     time: float = 0.0,
     dialect: str = "auto",
@@ -708,6 +717,9 @@ def load_scene(
     path : str or Path
         The ``.scd`` file; it must be a regular file of UTF-8 text (CRLF or LF
         line breaks), of at most :data:`raytracer.core.limits.MAX_SCENE_BYTES`.
+    options : SceneOptions or None
+        The reading options as one value; when given, its fields replace the
+        keyword arguments below.
     time : float
         The value of the expression variable ``t``.
     dialect : {"auto", "stanford", "berkeley"}
@@ -734,6 +746,9 @@ def load_scene(
     SceneWarning
         Each warning of the scene, once the whole file has been read.
     """
+    if options is not None:  # the options as one value: its fields win
+        time, dialect, skip_unknown = options.time, options.dialect, options.skip_unknown
+        include_path, safe = options.include_path, options.safe
     data = read_regular(path, limit=MAX_SCENE_BYTES, what="scene file")
     files = FileAccess(Path(path).parent, tuple(map(Path, include_path)), safe)
     scene = _parse(decode(data), path, time, dialect, skip_unknown, files)

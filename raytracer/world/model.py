@@ -27,6 +27,7 @@ from numpy.typing import DTypeLike, NDArray
 
 from raytracer.core.errors import Location, SceneError, SceneWarning
 from raytracer.core.limits import DEFAULT_MAX_PRIMITIVES, MAX_MAGNITUDE, MIN_SIZE
+from raytracer.core.settings import SceneOptions
 from raytracer.lights import registry as light_kinds
 from raytracer.lights.base import check_reach as _check_reach
 from raytracer.scene import model, transforms
@@ -245,7 +246,11 @@ def _texture_table(materials: list) -> TextureTable | None:
 
 
 def flatten(
-    scene: model.Scene, *, smooth: bool = False, max_primitives: int | None = None
+    scene: model.Scene,
+    options: SceneOptions | None = None,
+    *,
+    smooth: bool = False,
+    max_primitives: int | None = None,
 ) -> World:
     """Walk the rendered group and build the world arrays.
 
@@ -253,6 +258,9 @@ def flatten(
     ----------
     scene : Scene
         A parsed scene.
+    options : SceneOptions or None
+        The reading options as one value; when given, its ``smooth`` and
+        ``max_primitives`` replace the keyword arguments below.
     smooth : bool
         Keep averaged vertex normals of meshes for smooth shading.
     max_primitives : int or None
@@ -275,6 +283,8 @@ def flatten(
         (:mod:`raytracer.core.limits`: world coordinates up to 1e50, spheres and the
         camera's viewport at least 1e-50 across).
     """
+    if options is not None:  # the options as one value: its fields win
+        smooth, max_primitives = options.smooth, options.max_primitives
     defs = scene.definitions
     materials = [d for d in defs.values() if isinstance(d, model.Material)]
     table = _material_table(materials)

@@ -73,3 +73,20 @@ def test_the_json_of_the_settings_has_every_option():
     assert set(out) == {f.name for f in dataclasses.fields(RenderSettings) if f.init}
     assert out["size"] == [8, 6] and out["dtype"] == "float64" and out["light_samples"] == 4
     assert json.loads(json.dumps(out)) == out
+
+
+def test_scene_options_are_one_value_for_reading_and_flattening(tmp_path):
+    from raytracer import SceneOptions, flatten, load_scene
+
+    scene_file = tmp_path / "s.scd"
+    scene_file.write_text(
+        "(Material m (color {t} 0 0) (ml 1)) (Sphere s (material m)) (Camera c)"
+        " (G g (I c1 c) (I s1 s (T 0 0 -3))) (Render g)"
+    )
+    options = SceneOptions(time=0.5, max_primitives=2)  # the sphere and the camera
+    assert load_scene(scene_file, options).definitions["m"].color[0] == 0.5
+    assert flatten(load_scene(scene_file, options), options).primitive_count == 1
+    with pytest.raises(raytracer.SceneError, match="expands to"):
+        flatten(load_scene(scene_file), SceneOptions(max_primitives=1))
+    with pytest.raises(ValueError, match="dialect must be one of"):
+        SceneOptions(dialect="pixar")
