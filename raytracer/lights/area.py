@@ -158,19 +158,6 @@ class AreaLights(LightArrays):
     kind = "area"
     sampled = True
 
-    @property
-    def count(self) -> int:
-        """Lights that shine directly."""
-        return len(self.color)
-
-    def colors(self) -> NDArray:
-        """``(K, 3)``: each light's colour."""
-        return self.color
-
-    def lit(self) -> NDArray:
-        """``(K,)`` bool: which lights are not black."""
-        return np.any(self.color != 0, axis=1)
-
     def extent(self) -> float:
         """The largest absolute world coordinate a light reaches."""
         reach = np.abs(self.u) + np.abs(self.v)

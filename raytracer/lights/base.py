@@ -44,6 +44,8 @@ if TYPE_CHECKING:
 # light, e.g. dist + deaddistance < 1e-9 at falloff 2, where the formula heads for
 # infinity; the cap keeps every sum finite in float32 output (docs/robustness.md HC14).
 MAX_ATTENUATION = 2.0**64
+# The colours of a kind that shines no light directly (the ambient kind).
+_NO_COLORS = np.zeros((0, 3))
 
 # Shadow rays cast from a light keep this many units of rounding (relative to the
 # coordinates involved) away from it, so that a surface the light sits on does
@@ -209,8 +211,8 @@ class LightArrays:
 
     @property
     def count(self) -> int:
-        """Lights that shine directly."""
-        return 0
+        """Lights that shine directly (the rows of :meth:`colors`)."""
+        return len(self.colors())
 
     def astype(self, dtype: DTypeLike) -> LightArrays:
         """The same lights with every float array in ``dtype``."""
@@ -223,11 +225,15 @@ class LightArrays:
 
     def lit(self) -> NDArray:
         """``(K,)`` bool: which lights are not black (the effects plan drops the others)."""
-        return np.zeros(self.count, dtype=bool)
+        return np.any(self.colors() != 0, axis=1)
 
     def colors(self) -> NDArray:
-        """``(K, 3)`` float: each light's colour, for the range checks (none by default)."""
-        return np.zeros((0, 3))
+        """``(K, 3)`` float: each light's colour: the kind's ``color`` column, (0, 3) without one.
+
+        A kind whose lights shine directly keeps their colours in a ``color`` column;
+        ``count`` and ``lit`` follow from it.
+        """
+        return getattr(self, "color", _NO_COLORS)
 
     def positions(self) -> NDArray:
         """``(K', 3)`` float: the points lights sit at, for the wall test (none by default).

@@ -55,19 +55,6 @@ class DirectionalLights(LightArrays):
     color: NDArray
     kind = "directional"
 
-    @property
-    def count(self) -> int:
-        """Lights that shine directly."""
-        return len(self.color)
-
-    def colors(self) -> NDArray:
-        """``(K, 3)``: each light's colour."""
-        return self.color
-
-    def lit(self) -> NDArray:
-        """``(K,)`` bool: which lights are not black."""
-        return np.any(self.color != 0, axis=1)
-
     def samples(self, index, at, settings, stats) -> Iterator[LightSample]:
         """Light ``index`` seen from the shading points ``at`` (see :class:`LightArrays`)."""
         yield sample(self.direction[index], self.color[index])

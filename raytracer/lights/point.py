@@ -124,19 +124,6 @@ class PointLights(LightArrays):
     deaddistance: NDArray
     kind = "point"
 
-    @property
-    def count(self) -> int:
-        """Lights that shine directly."""
-        return len(self.color)
-
-    def colors(self) -> NDArray:
-        """``(K, 3)``: each light's colour."""
-        return self.color
-
-    def lit(self) -> NDArray:
-        """``(K,)`` bool: which lights are not black."""
-        return np.any(self.color != 0, axis=1)
-
     def positions(self) -> NDArray:
         """``(K, 3)``: where the lights are, for the wall test."""
         return self.position
