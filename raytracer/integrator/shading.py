@@ -121,10 +121,7 @@ def highlight(normal: NDArray, to_light: NDArray, view: NDArray, *, msp: NDArray
     The cosine is clamped to [0, 1] before the power: rounding can make it exceed
     1 slightly, and ``(1 + 4e-16)^1e9`` is not 1 (docs/robustness.md HC15).
     """
-    cosine = np.clip(-vecmath.dot(mirror_direction(to_light, normal), view), 0.0, 1.0)
-    # A huge exponent underflows to 0 off the peak: that is the right answer.
-    with np.errstate(under="ignore"):
-        return np.power(cosine, msp)
+    return _lobe(-vecmath.dot(mirror_direction(to_light, normal), view), msp)
 
 
 def highlight_of_cosines(
@@ -155,7 +152,13 @@ def highlight_of_cosines(
     >>> float(highlight_of_cosines(n @ l, l @ u, n @ u, msp=np.array(1.0)).round(12))
     1.0
     """
-    cosine = np.clip(cos_lu - 2.0 * cos_nl * cos_nu, 0.0, 1.0)
+    return _lobe(cos_lu - 2.0 * cos_nl * cos_nu, msp)
+
+
+def _lobe(cosine: NDArray, msp: NDArray) -> NDArray:
+    """``clip(cosine, 0, 1)^msp``: every highlight's shape from its cosine."""
+    cosine = np.clip(cosine, 0.0, 1.0)
+    # A huge exponent underflows to 0 off the peak: that is the right answer.
     with np.errstate(under="ignore"):
         return np.power(cosine, msp)
 
@@ -215,9 +218,7 @@ def blinn_highlight(normal: NDArray, to_light: NDArray, view: NDArray, *, msp: N
     1.0
     """
     half, _ = vecmath.safe_normalize(to_light - view)
-    cosine = np.clip(vecmath.dot(normal, half), 0.0, 1.0)
-    with np.errstate(under="ignore"):
-        return np.power(cosine, msp)
+    return _lobe(vecmath.dot(normal, half), msp)
 
 
 def blinn_highlight_of_cosines(
@@ -236,9 +237,7 @@ def blinn_highlight_of_cosines(
     length = np.sqrt(np.maximum(2.0 - 2.0 * cos_lu, 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         cosine = np.where(length > 0, (cos_nl - cos_nu) / length, 0.0)
-    cosine = np.clip(cosine, 0.0, 1.0)
-    with np.errstate(under="ignore"):
-        return np.power(cosine, msp)
+    return _lobe(cosine, msp)
 
 
 def blinn_specular(
